@@ -4,6 +4,7 @@
   script that lets it draw only when something changed (backend/viewer/client.py).
 - `WS /viewer/ws/{token}`: relayed byte for byte to that session's viser server on 127.0.0.1.
 - `POST /api/viewer/sessions`: open a 3D view of a recording; `DELETE .../{token}` closes it.
+- `PUT /api/viewer/sessions/{token}/highlight`: show the face an event struck on the model.
 - `PUT /api/viewer/sessions/{token}/cursor` and `WS .../{token}/cursor`: move the model to a
   time of the recording (the WebSocket is what the page uses while scrubbing or playing).
 """
@@ -64,6 +65,14 @@ class Pose(BaseModel):
     wxyz: list[float]
 
 
+class Highlight(BaseModel):
+    face: str | None = Field(
+        None,
+        max_length=40,
+        description='the face to show in red, as events name it ("bottom (-Z)"), its axis ("-Z") or word; null clears',
+    )
+
+
 def _info(session, recording_id: int) -> SessionInfo:
     scene = session.scene
     return SessionInfo(
@@ -105,6 +114,13 @@ def move_cursor(token: str, cursor: Cursor, app: App, actor: Caller) -> Pose:
         raise HTTPException(status_code=422, detail="t_s must be a finite number of seconds")
     t_s, position, wxyz = viewer.move_cursor(app, actor, token, cursor.t_s, cursor.follow)
     return Pose(t_s=t_s, position_m=[float(v) for v in position], wxyz=[float(v) for v in wxyz])
+
+
+@router.put("/api/viewer/sessions/{token}/highlight", response_model=Highlight)
+def highlight(token: str, body: Highlight, app: App, actor: Caller) -> Highlight:
+    """The struck face of the event being replayed, highlighted on the model (422 for a name
+    that is not a face of the box)."""
+    return Highlight(face=viewer.highlight_face(app, actor, token, body.face))
 
 
 async def _view_or_refuse(ws: WebSocket, token: str):

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from backend.errors import NotFound
+from backend.errors import Invalid, NotFound
 from backend.permissions import Actor, Resource
 from backend.usecases.context import App
 
@@ -39,6 +39,16 @@ def move_cursor(app: App, actor: Actor, token: str, t_s: float, follow: bool | N
     view = get_view(app, actor, token)
     position, wxyz = view.scene.set_time(t_s, follow)
     return view.scene.t_s, position, wxyz
+
+
+def highlight_face(app: App, actor: Actor, token: str, face: str | None) -> str | None:
+    """Show the face an event struck on the view's model (None clears); Invalid for a name that
+    is not a face of the box."""
+    view = get_view(app, actor, token)
+    try:
+        return view.scene.highlight_face(face)
+    except ValueError as exc:
+        raise Invalid(str(exc), code="unknown_face") from None
 
 
 def close_view(app: App, actor: Actor, token: str) -> None:

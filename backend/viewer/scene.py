@@ -8,6 +8,7 @@ and is turned into the body-to-ENU rotation here, so the view never sees the pap
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -196,18 +197,53 @@ def vehicle_mesh(length: float) -> tuple[np.ndarray, np.ndarray]:
     return v, f
 
 
+HIGHLIGHT_RGB = (229, 57, 53)  # the struck face: the red of a "high" event
+_FACE_NAMES = {"front": (0, 1), "back": (0, -1), "left": (1, 1), "right": (1, -1), "top": (2, 1), "bottom": (2, -1)}
+
+
+def face_axis(face: str) -> tuple[int, int]:
+    """(body axis 0..2, sign +-1) of a face named as transport.orientation names it
+    ("bottom (-Z)"), by its axis ("-Z") or by its word ("bottom"). ValueError otherwise."""
+    text = face.strip().lower()
+    m = re.search(r"([+-])\s*([xyz])\b", text)
+    if m:
+        return "xyz".index(m.group(2)), 1 if m.group(1) == "+" else -1
+    word = text.split(" ")[0] if text else ""
+    if word in _FACE_NAMES:
+        return _FACE_NAMES[word]
+    raise ValueError(
+        f"{face!r} is not a face of the box: one of front (+X), back (-X), left (+Y), right (-Y), top (+Z), bottom (-Z)"
+    )
+
+
+def face_quad(half_extent: np.ndarray, axis: int, sign: int, outset: float) -> tuple[np.ndarray, np.ndarray]:
+    """Two triangles covering one face of the box with these half extents (body axes),
+    `outset` beyond it so it draws over the model (drawn double-sided)."""
+    u, v = [k for k in range(3) if k != axis]
+    corners = []
+    for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1)):
+        c = np.zeros(3)
+        c[axis] = sign * (half_extent[axis] + outset)
+        c[u], c[v] = a * half_extent[u], b * half_extent[v]
+        corners.append(c)
+    return np.array(corners, dtype=np.float32), np.array([[0, 1, 2], [0, 2, 3]], dtype=np.uint32)
+
+
 class RecordingScene:
     """Builds and moves the scene of one recording on a viser server."""
 
     TRAJECTORY = "/trajectory"
     VEHICLE = "/vehicle"  # frame with the body axes; the model hangs below it
     MODEL = "/vehicle/model"
+    HIGHLIGHT = "/vehicle/struck_face"  # the face an event struck, shown over the model
 
     def __init__(self, server: viser.ViserServer, track: Track):
         self.server = server
         self.track = track
         self.t_s = float(track.t_s[0])
         self.follow = False
+        self.highlighted_face: str | None = None  # as given to highlight_face
+        self._highlight = None
         pos = track.positions
         finite = np.isfinite(pos).all(axis=1)
         lo = pos[finite].min(axis=0) if finite.any() else np.zeros(3)
@@ -258,6 +294,7 @@ class RecordingScene:
             axes_radius=self.model_length_m * 0.03,
         )
         v, f = vehicle_mesh(self.model_length_m)
+        self._model_half_extent = np.abs(v).max(axis=0).astype(np.float64)
         self.model = scene.add_mesh_simple(self.MODEL, v, f, color=(70, 110, 190), flat_shading=True, opacity=0.85)
         cam = self.server.initial_camera
         cam.look_at = tuple(float(c) for c in centre)
@@ -291,3 +328,21 @@ class RecordingScene:
                     cam.position = position + offset
                     cam.look_at = position
         return position, wxyz
+
+    def highlight_face(self, face: str | None) -> str | None:
+        """Show the face an event struck (transport's name, e.g. "bottom (-Z)") in red over the
+        model, so the replay of a drop or a knock says where the box was hit; None clears it.
+        Returns the face shown. A name that is not a face raises ValueError, the scene unchanged."""
+        axis_sign = face_axis(face) if face else None
+        if self._highlight is not None:
+            self._highlight.remove()
+            self._highlight = None
+        self.highlighted_face = None
+        if axis_sign is None:
+            return None
+        v, f = face_quad(self._model_half_extent, *axis_sign, outset=self.model_length_m * 0.01)
+        self._highlight = self.server.scene.add_mesh_simple(
+            self.HIGHLIGHT, v, f, color=HIGHLIGHT_RGB, flat_shading=True, side="double"
+        )
+        self.highlighted_face = face
+        return face

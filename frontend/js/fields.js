@@ -41,6 +41,12 @@ export const FIELDS = /** @type {Record<string, Field>} */ (/** @type {unknown} 
 export const PANELS = /** @type {Panel[]} */ (table.panels);
 /** @type {TraceSpec} */
 export const TRACE = table.trace;
+/** The charts the recording page's field picker adds: every stored series not in PANELS or TRACE.
+ * @type {Panel[]} */
+export const FIELD_CHARTS = /** @type {Panel[]} */ (table.field_charts);
+
+/** A picker chart by its key ("acc"), or undefined. @param {string} key */
+export const fieldChart = (key) => FIELD_CHARTS.find((p) => p.key === key);
 
 /** A field's entry; an unknown name is a programming error, said at once. */
 export function field(name) {

@@ -537,6 +537,27 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/viewer/sessions/{token}/highlight": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        /**
+         * Highlight
+         * @description The struck face of the event being replayed, highlighted on the model (422 for a name
+         *     that is not a face of the box).
+         */
+        put: operations["highlight_api_viewer_sessions__token__highlight_put"];
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/live/ports": {
         parameters: {
             query?: never;
@@ -1024,6 +1045,14 @@ export interface components {
             warnings: string[];
             /** Serial Ports */
             serial_ports: string[];
+        };
+        /** Highlight */
+        Highlight: {
+            /**
+             * Face
+             * @description the face to show in red, as events name it ("bottom (-Z)"), its axis ("-Z") or word; null clears
+             */
+            face?: string | null;
         };
         /** Job */
         Job: {
@@ -3371,6 +3400,68 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["Pose"];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    highlight_api_viewer_sessions__token__highlight_put: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                token: string;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["Highlight"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Highlight"];
                 };
             };
             /** @description Bad Request */

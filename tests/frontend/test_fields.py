@@ -22,11 +22,14 @@ def test_every_field_is_a_fused_column_with_its_unit():
             assert re.fullmatch(r"#[0-9a-f]{6}", f["color"]), (name, f["color"])
 
 
+CHARTS = TABLE["panels"] + TABLE["field_charts"]
+
+
 def test_panels_and_the_trace_name_fields_of_the_table():
     fields = TABLE["fields"]
-    keys = [p["key"] for p in TABLE["panels"]]
-    assert len(set(keys)) == len(keys) and len({p["id"] for p in TABLE["panels"]}) == len(keys)
-    for p in TABLE["panels"]:
+    keys = [p["key"] for p in CHARTS]
+    assert len(set(keys)) == len(keys) and len({p["id"] for p in CHARTS}) == len(keys)
+    for p in CHARTS:
         assert p["fields"] and all(n in fields and "color" in fields[n] for n in p["fields"]), p
         colours = [fields[n]["color"] for n in p["fields"]]
         assert len(set(colours)) == len(colours), f"panel {p['key']} draws two series in one colour"
@@ -43,5 +46,13 @@ def test_a_wrapping_field_is_drawn_as_dots_on_a_fixed_axis():
     for name, f in TABLE["fields"].items():
         if "wrap" in f:
             assert f.get("draw") == "dots", name
-            panel = next(p for p in TABLE["panels"] if name in p["fields"])
+            panel = next(p for p in CHARTS if name in p["fields"])
             assert panel["y"]["fixed"] == [0, f["wrap"]], panel
+
+
+def test_the_field_picker_offers_every_stored_series():
+    """Item 4 of issue 14's section 3: charts for any stored field, not only the Fig 5-7 set."""
+    shown = {n for p in CHARTS for n in p["fields"]} | set(TABLE["trace"]["fields"])
+    not_charted = {"t_s", "utc_ms"}  # the time axis itself
+    assert set(FUSED_COLUMNS) - not_charted - shown == set()
+    assert all(p["fields"] and p["id"].startswith("fc-") for p in TABLE["field_charts"])

@@ -78,6 +78,25 @@ def test_session_builds_the_scene_and_the_cursor_moves_the_model(server, client,
     assert client.put(f"/api/viewer/sessions/{info['token']}/cursor", json={"t_s": 1}).status_code == 404
 
 
+def test_the_struck_face_is_highlighted_through_the_api(server, client, recording_id):
+    info = client.post("/api/viewer/sessions", json={"recording_id": recording_id}).json()
+    url = f"/api/viewer/sessions/{info['token']}/highlight"
+    scene = server.hub.get(info["token"]).scene
+    try:
+        r = client.put(url, json={"face": "bottom (-Z)"})
+        assert r.status_code == 200 and r.json() == {"face": "bottom (-Z)"}
+        assert scene.highlighted_face == "bottom (-Z)"
+        assert scene.server.scene.get_handle_by_name(RecordingScene.HIGHLIGHT) is not None
+        bad = client.put(url, json={"face": "sideways"})
+        assert bad.status_code == 422 and "not a face" in bad.json()["error"]["message"]
+        assert scene.highlighted_face == "bottom (-Z)"  # a refused name changes nothing
+        assert client.put(url, json={"face": None}).json() == {"face": None}
+        assert scene.highlighted_face is None
+    finally:
+        client.delete(f"/api/viewer/sessions/{info['token']}")
+    assert client.put(url, json={"face": "+X"}).status_code == 404
+
+
 def test_unknown_recording_is_a_404_with_words(client):
     r = client.post("/api/viewer/sessions", json={"recording_id": 999})
     assert r.status_code == 404

@@ -173,3 +173,32 @@ def test_attitude_between_samples_is_the_slerp_of_its_neighbours():
     _, wxyz = track.pose_at(0.5)
     got = np.array([wxyz[1], wxyz[2], wxyz[3], wxyz[0]])
     assert abs(abs(np.dot(got, ref)) - 1.0) < 1e-9
+
+
+def test_the_struck_face_is_highlighted_over_that_face_of_the_model():
+    from backend.viewer.scene import face_axis
+
+    assert face_axis("bottom (-Z)") == (2, -1) and face_axis("+X") == (0, 1) and face_axis("left") == (1, 1)
+    with pytest.raises(ValueError, match="not a face"):
+        face_axis("sideways")
+    hub = ViewerHub()
+    try:
+        session = hub.create("test", lambda server: RecordingScene(server, _track()))
+        rs, scene = session.scene, session.server.scene
+        assert rs.highlighted_face is None and scene.get_handle_by_name(RecordingScene.HIGHLIGHT) is None
+        assert rs.highlight_face("bottom (-Z)") == "bottom (-Z)"
+        quad = scene.get_handle_by_name(RecordingScene.HIGHLIGHT)
+        model_z = np.asarray(scene.get_handle_by_name(RecordingScene.MODEL).vertices)[:, 2]
+        z = np.asarray(quad.vertices)[:, 2]
+        assert np.all(z < model_z.min())  # under the model's bottom, all four corners
+        assert tuple(quad.color) == (229, 57, 53)
+        with pytest.raises(ValueError):
+            rs.highlight_face("nowhere")
+        rs.highlight_face("front (+X)")  # another event: one highlight, on the new face
+        x = np.asarray(scene.get_handle_by_name(RecordingScene.HIGHLIGHT).vertices)[:, 0]
+        model_x = np.asarray(scene.get_handle_by_name(RecordingScene.MODEL).vertices)[:, 0]
+        assert np.all(x > model_x.max()) and rs.highlighted_face == "front (+X)"
+        assert rs.highlight_face(None) is None
+        assert scene.get_handle_by_name(RecordingScene.HIGHLIGHT) is None
+    finally:
+        hub.close_all()
