@@ -17,6 +17,10 @@ import createClient from "../vendor/openapi-fetch/index.js";
  * @typedef {import("./contract.js").ErrorResponse} ErrorResponse
  * @typedef {import("./contract.js").ViewerSession} ViewerSession
  * @typedef {import("./contract.js").PortInfo} PortInfo
+ * @typedef {import("./contract.js").BurstInfo} BurstInfo
+ * @typedef {import("./contract.js").BurstSamples} BurstSamples
+ * @typedef {import("./contract.js").Highlight} Highlight
+ * @typedef {import("./contract.js").Event} Event
  * @typedef {import("./contract.js").LiveStatus} LiveStatus
  * @typedef {import("./contract.js").FlashProgress} FlashProgress
  * @typedef {import("./contract.js").LiveMessage} LiveMessage
@@ -105,6 +109,22 @@ export const api = {
       params: { path: { recording_id: id }, query: { fields: fields.join(","), points } },
     })),
 
+  /** The shocks, drops and tilts of a recording, judged by its board's profile. @param {number} id @returns {Promise<Event[]>} */
+  recordingEvents: (id) => ok(client.GET("/api/recordings/{recording_id}/events", { params: { path: { recording_id: id } } })),
+
+  /** The event bursts of a recording's segment (none for format v1). @param {number} id @returns {Promise<BurstInfo[]>} */
+  recordingBursts: (id) => ok(client.GET("/api/recordings/{recording_id}/bursts", { params: { path: { recording_id: id } } })),
+
+  /**
+   * One burst with its samples, for its waveform chart.
+   * @param {number} dumpId @param {number} segmentIndex @param {number} burstIndex @param {number} [board]
+   * @returns {Promise<BurstSamples>}
+   */
+  burst: (dumpId, segmentIndex, burstIndex, board) =>
+    ok(client.GET("/api/dumps/{dump_id}/bursts/{segment_index}/{burst_index}", {
+      params: { path: { dump_id: dumpId, segment_index: segmentIndex, burst_index: burstIndex }, query: board != null ? { board } : {} },
+    })),
+
   /** @param {number} id @returns {Promise<Dump>} */
   dump: (id) => ok(client.GET("/api/dumps/{dump_id}", { params: { path: { dump_id: id } } })),
 
@@ -127,6 +147,10 @@ export const api = {
   viewer: {
     /** @param {number} recordingId @returns {Promise<ViewerSession>} */
     open: (recordingId) => ok(client.POST("/api/viewer/sessions", { body: { recording_id: recordingId } })),
+    /** Show the face an event struck on the model (null clears). @param {string} token @param {string | null} face
+     * @returns {Promise<Highlight>} */
+    highlight: (token, face) =>
+      ok(client.PUT("/api/viewer/sessions/{token}/highlight", { params: { path: { token } }, body: { face } })),
     /** Close a session; `keepalive` so it also goes out while the page unloads. @param {string} token */
     close: (token) =>
       client.DELETE("/api/viewer/sessions/{token}", { params: { path: { token } }, keepalive: true }).catch(() => {}),

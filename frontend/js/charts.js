@@ -50,6 +50,10 @@ export class TimeGroup {
     this.hovered = null; // the chart under the mouse, if any
     this.zooming = false;
     this.bands = []; // [{from_s, to_s, kind: "segment"|"gap", label}]
+    /** @type {{id: number | string, t_s: number, letter: string, color: string, ink?: string, title: string, selected?: boolean}[]} */
+    this.marks = []; // events on the time axis (setMarks)
+    /** @type {((id: number | string) => void) | null} */
+    this.onMark = null;
   }
 
   add(u) {
@@ -78,7 +82,60 @@ export class TimeGroup {
     line.style.cssText = "position:absolute;top:0;bottom:0;width:0;border-left:2px solid var(--playhead);pointer-events:none;display:none";
     over.append(line);
     u._playheadEl = line;
+    const marks = document.createElement("div");
+    marks.className = "event-marks";
+    // A mark's flag is clicked, not dragged: keep its presses from starting uPlot's zoom drag
+    // and from the chart's own click (which moves the playhead).
+    for (const type of ["mousedown", "mouseup"]) {
+      marks.addEventListener(type, (e) => {
+        if (/** @type {HTMLElement} */ (e.target).closest(".flag")) e.stopPropagation();
+      });
+    }
+    marks.addEventListener("click", (e) => {
+      const mark = /** @type {HTMLElement} */ (e.target).closest(".event-mark");
+      if (mark && this.onMark) this.onMark(/** @type {HTMLElement} */ (mark).dataset.id);
+    });
+    over.append(marks);
+    u._marksEl = marks;
     this.placePlayhead(u);
+  }
+
+  /** Take a chart out of the group (a field chart the user removed) and free it. */
+  remove(u) {
+    this.charts = this.charts.filter((c) => c !== u);
+    if (this.hovered === u) this.hovered = null;
+    this.sync.unsub(u);
+    u.destroy();
+  }
+
+  /**
+   * Events on every chart's time axis: a flag (letter by kind, colour by severity) over a
+   * dashed line, its label on hover; a click on a flag calls `onMark(id)` (the id as a string).
+   * @param {TimeGroup["marks"]} marks @param {(id: string) => void} [onMark]
+   */
+  setMarks(marks, onMark) {
+    this.marks = marks || [];
+    if (onMark) this.onMark = onMark;
+    for (const u of this.charts) this.placeMarks(u, true);
+  }
+
+  placeMarks(u, rebuild = false) {
+    const host = u._marksEl;
+    if (!host) return;
+    if (rebuild || host.childElementCount !== this.marks.length) {
+      host.innerHTML = this.marks
+        .map((m) => `<div class="event-mark${m.selected ? " selected" : ""}" data-id="${esc(String(m.id))}" style="--sev:${esc(m.color)};--sev-ink:${esc(m.ink || "#fff")}">`
+          + `<span class="flag" role="button" tabindex="-1" aria-label="${esc(m.title)}">${esc(m.letter)}</span><span class="tip">${esc(m.title)}</span></div>`)
+        .join("");
+    }
+    const { min, max } = u.scales.x;
+    [...host.children].forEach((node, i) => {
+      const el = /** @type {HTMLElement} */ (node);
+      const t = this.marks[i].t_s;
+      const inside = t >= min && t <= max;
+      el.style.display = inside ? "block" : "none";
+      if (inside) el.style.left = `${u.valToPos(t, "x")}px`;
+    });
   }
 
   /** Hook for a chart's setCursor: report the hovered time (only from the chart under the mouse). */
@@ -128,6 +185,7 @@ export class TimeGroup {
   }
 
   placePlayhead(u) {
+    this.placeMarks(u);
     const el = u._playheadEl;
     if (!el) return;
     const t = this.playhead;

@@ -16,6 +16,10 @@ export {};
  * @typedef {Schemas["ErrorResponse"]} ErrorResponse
  * @typedef {Schemas["SessionInfo"]} ViewerSession
  * @typedef {Schemas["PortInfo"]} PortInfo
+ * @typedef {Schemas["BurstInfo"]} BurstInfo
+ * @typedef {Schemas["BurstSamples"]} BurstSamples
+ * @typedef {Schemas["Highlight"]} Highlight
+ * @typedef {Schemas["EventOut"]} Event
  */
 
 /**

@@ -1,12 +1,17 @@
 // A recording's page: the paper's Figs 5-7 (trace, speed, roll) with pitch, heading and
 // altitude, one shared time cursor and zoom, the board's segments on the time axis, and
-// the viser 3D replay driven by the same cursor. URL: #/recordings/<id>?t=..&from=..&to=..
+// the viser 3D replay driven by the same cursor; the recording's events (shocks, drops, tilts)
+// on the time axis and in a list, each replayed in 3D with its struck face; the event bursts
+// as waveform charts; a chart of any stored series from the field picker.
+// URL: #/recordings/<id>?t=..&from=..&to=..&event=..&burst=..&charts=acc,gyro
 // The charts come from the fields table (fields.json), as on the live page.
 
 import { api } from "./api.js";
 import { esc, utc, duration, clock, num, latlon, plural } from "./format.js";
 import { TimeGroup, panelChart, traceChart, gridSizes, chartPanel, panelsHtml } from "./charts.js";
-import { PANELS, TRACE, SHOWN_FIELDS, formatValue, panelsFor, field } from "./fields.js";
+import { PANELS, TRACE, SHOWN_FIELDS, FIELD_CHARTS, formatValue, panelsFor, field, fieldChart } from "./fields.js";
+import { burstChart, burstRow, burstFigures, burstReason } from "./burst_chart.js";
+import { eventMarks, eventListHtml, eventSpan, eventTitle, REPLAY_BEFORE_S, REPLAY_AFTER_S, ZOOM_MARGIN_S } from "./recording_events.js";
 import { Viewer3D } from "./viewer3d.js";
 import { replaceParams } from "./url.js";
 import { boardLabel } from "./fleet.js";
@@ -15,6 +20,8 @@ import { boardLabel } from "./fleet.js";
  * @typedef {import("./contract.js").Recording} Recording
  * @typedef {import("./contract.js").Damage} Damage
  * @typedef {import("./contract.js").Summary} Summary
+ * @typedef {import("./contract.js").BurstInfo} BurstInfo
+ * @typedef {import("./contract.js").Event} Event
  */
 
 export const SERIES_POINTS = 3000; // per chart; the API downsamples (MinMax-LTTB) to about this
@@ -116,7 +123,21 @@ export async function mount(el, { match, params }) {
           <div class="hint">Hover a chart to look at a moment; click to move the playhead there; drag across a chart to zoom all of them (double-click to zoom out). <span class="kbd">space</span> plays and pauses.</div>
         </section>
       </div>
-      <div class="col">${panelsHtml()}</div>
+      <div class="col">${panelsHtml()}<div class="field-charts"></div>
+        <section class="chart-panel field-picker" id="field-picker"><label>Add a chart of a stored series
+          <select class="pick" aria-label="add a chart of a stored series"><option value="">choose a field…</option>${FIELD_CHARTS.map((p) => `<option value="${esc(p.key)}">${esc(p.title)} (${esc(p.fields.map((n) => field(n).symbol ?? field(n).unit).filter((u, i, a) => u && a.indexOf(u) === i).join(", "))})</option>`).join("")}</select></label>
+          <span class="muted hint">every chart shares the cursor and the zoom; the link keeps them</span></section>
+      </div>
+    </div>
+    <div class="rec-review">
+      <section class="panel" id="events"><div class="panel-head"><h2>Events</h2><span class="muted hint">shocks, drops and tilts; click one to go there and replay it in 3D</span></div>
+        <div class="event-list"><p class="muted">Loading the events…</p></div></section>
+      <section class="panel" id="bursts"><div class="panel-head"><h2>Event bursts</h2><span class="muted hint">the accelerometer at the burst rate around each trigger</span></div>
+        <ul class="burst-list"><li class="muted">Loading the bursts…</li></ul>
+        <div class="burst-view" hidden><div class="burst-head"><h3></h3><span class="spacer"></span>
+          <span class="units" role="radiogroup" aria-label="unit"><label><input type="radio" name="burst-unit-${id}" value="g" checked> g</label> <label><input type="radio" name="burst-unit-${id}" value="mps2"> m/s²</label></span>
+          <button type="button" class="burst-close" aria-label="close the burst chart">×</button></div>
+          <div class="burst-figures muted"></div><div class="readout"></div><div class="burst-host" data-testid="chart-burst"></div></div></section>
     </div>`;
 
   /** @type {import("./contract.js").Series} */
@@ -145,6 +166,14 @@ export async function mount(el, { match, params }) {
     playing: false,
     speed: 10,
     zoom: null,
+    /** @type {{to: number, rest: number} | null} an event's replay: play at 1x until `to`, then rest at `rest` */
+    replay: null,
+    /** @type {number | null} the selected event's id */
+    event: null,
+    /** @type {number | null} the open burst's index */
+    burst: null,
+    /** @type {string | null} the unit of the burst chart */
+    burstUnit: "g",
   };
   function clamp(v, lo, hi, dflt) {
     return Number.isFinite(v) ? Math.min(hi, Math.max(lo, v)) : dflt;
@@ -328,6 +357,9 @@ export async function mount(el, { match, params }) {
         p.set("from", state.zoom[0].toFixed(1));
         p.set("to", state.zoom[1].toFixed(1));
       }
+      if (state.event != null) p.set("event", String(state.event));
+      if (state.burst != null) p.set("burst", String(state.burst));
+      if (fieldCharts.size) p.set("charts", [...fieldCharts.keys()].join(","));
       replaceParams(p);
     }, 250);
   }
@@ -337,7 +369,13 @@ export async function mount(el, { match, params }) {
   function tick(now) {
     if (!state.playing) return;
     if (last != null) {
-      const next = state.t + ((now - last) / 1000) * state.speed;
+      const next = state.t + ((now - last) / 1000) * (state.replay ? 1 : state.speed);
+      if (state.replay && next >= state.replay.to) {
+        const rest = state.replay.rest;
+        setPlaying(false);
+        setPlayhead(rest, true);
+        return;
+      }
       if (next >= tEnd) {
         setPlayhead(tEnd);
         setPlaying(false);
@@ -353,8 +391,10 @@ export async function mount(el, { match, params }) {
     last = now;
     raf = requestAnimationFrame(tick);
   }
-  function setPlaying(on) {
-    if (on && state.t >= tEnd) setPlayhead(tStart);
+  /** @param {boolean} on @param {{to: number, rest: number} | null} [replay] an event's replay window */
+  function setPlaying(on, replay = null) {
+    state.replay = on ? replay : null;
+    if (on && !replay && state.t >= tEnd) setPlayhead(tStart);
     state.playing = on;
     playBtn.textContent = on ? "❚❚ Pause" : "▶ Play";
     playBtn.setAttribute("aria-pressed", String(on));
@@ -387,6 +427,179 @@ export async function mount(el, { match, params }) {
   }
   document.addEventListener("keydown", onKey);
 
+  // ---------------- charts of any stored series (the field picker)
+  /** @type {Map<string, {u: any, section: HTMLElement}>} the picker's charts by key, in the order added */
+  const fieldCharts = new Map();
+  const fieldHolder = /** @type {HTMLElement} */ (el.querySelector(".field-charts"));
+  const picker = /** @type {HTMLSelectElement} */ (el.querySelector("#field-picker .pick"));
+  function pickerOptions() {
+    for (const opt of picker.options) if (opt.value) opt.disabled = fieldCharts.has(opt.value);
+  }
+  /** Add the picker's chart `key` (fields.json field_charts), fetched at the page's resolution. @param {string} key */
+  async function addFieldChart(key) {
+    const p = fieldChart(key);
+    if (!p || fieldCharts.has(key)) return;
+    fieldHolder.insertAdjacentHTML("beforeend", chartPanel(p.id, p.title, `chart-${p.key}`));
+    const section = /** @type {HTMLElement} */ (fieldHolder.lastElementChild);
+    section.dataset.fieldChart = key;
+    const close = document.createElement("button");
+    close.type = "button";
+    close.className = "chart-close";
+    close.title = `remove the ${p.title} chart`;
+    close.textContent = "×";
+    close.addEventListener("click", () => removeFieldChart(key));
+    section.querySelector("h3").append(close);
+    const entry = { u: null, section };
+    fieldCharts.set(key, entry);
+    pickerOptions();
+    saveUrl();
+    /** @type {import("./contract.js").Series} */
+    let extra;
+    try {
+      extra = await api.series(id, p.fields, SERIES_POINTS);
+    } catch (err) {
+      section.querySelector(".chart-host").innerHTML = `<p class="warn">This series could not be loaded: ${esc(err.message)}</p>`;
+      return;
+    }
+    if (fieldCharts.get(key) !== entry) return; // removed while it loaded
+    const nulls = extra.t_s.map(() => null);
+    entry.u = panelChart(/** @type {HTMLElement} */ (section.querySelector(".chart-host")), group, p, [extra.t_s, ...p.fields.map((n) => extra.series[n] || nulls)], {
+      legendHost: section.querySelector(".readout"),
+      xLabel: `time (${clockUnit})`,
+      compactX: true,
+      width: sz.rightW,
+      height: sz.plotH,
+    });
+    if (state.zoom) entry.u.setScale("x", { min: state.zoom[0], max: state.zoom[1] });
+    group.setBands(bands);
+    group.setMarks(eventMarks(events, state.event));
+    fitPasses(2);
+  }
+  /** @param {string} key */
+  function removeFieldChart(key) {
+    const entry = fieldCharts.get(key);
+    if (!entry) return;
+    fieldCharts.delete(key);
+    if (entry.u) group.remove(entry.u);
+    entry.section.remove();
+    pickerOptions();
+    saveUrl();
+    fitPasses(2);
+  }
+  picker.addEventListener("change", () => {
+    const key = picker.value;
+    picker.value = "";
+    picker.blur();
+    if (key) addFieldChart(key);
+  });
+
+  // ---------------- events: flags on the time axis, the list, the replay in 3D
+  /** @type {Event[]} */
+  let events = [];
+  const eventsPanel = /** @type {HTMLElement} */ (el.querySelector("#events"));
+  function showEvents() {
+    group.setMarks(eventMarks(events, state.event), (mid) => selectEvent(Number(mid)));
+    eventsPanel.querySelector(".event-list").innerHTML = eventListHtml(events, state.event);
+    eventsPanel.dataset.count = String(events.length);
+  }
+  eventsPanel.addEventListener("click", (e) => {
+    const go = /** @type {HTMLElement} */ (e.target).closest(".event-go");
+    if (go) selectEvent(Number(/** @type {HTMLElement} */ (go).dataset.eventId));
+  });
+  /**
+   * Go to an event: the playhead to it, the charts zoomed around it, its struck face shown on
+   * the model, and the 3D view replaying the box's pose from before it to after it at 1x,
+   * coming to rest on the impact (a drop's, a shock's peak, a tilt's maximum).
+   * @param {number} eventId
+   */
+  function selectEvent(eventId) {
+    const ev = events.find((x) => x.id === eventId);
+    const span = ev && eventSpan(ev);
+    if (!ev || !span) return;
+    state.event = ev.id;
+    showEvents();
+    const a = Math.max(tStart, span.start - ZOOM_MARGIN_S), b = Math.min(tEnd, span.end + ZOOM_MARGIN_S);
+    if (b > a) group.setZoom(a, b);
+    viewer.highlight(ev.struck_face || null);
+    el.querySelector("#view3d h3 .readout").setAttribute("title", eventTitle(ev));
+    const from = Math.max(tStart, span.start - REPLAY_BEFORE_S);
+    const to = Math.min(tEnd, span.end + REPLAY_AFTER_S);
+    setPlaying(false);
+    setPlayhead(from);
+    setPlaying(true, { to, rest: span.key });
+    const burst = bursts.find((x) => Math.abs(burstTime(x) - span.key) <= 1.0);
+    if (burst && burst.burst_index !== state.burst) openBurst(burst.burst_index);
+    saveUrl();
+    gridEl.scrollIntoView({ block: "nearest" });
+  }
+
+  // ---------------- event bursts: the list and a burst's waveform chart
+  /** @type {BurstInfo[]} */
+  let bursts = [];
+  const burstsPanel = /** @type {HTMLElement} */ (el.querySelector("#bursts"));
+  const burstViewEl = /** @type {HTMLElement} */ (burstsPanel.querySelector(".burst-view"));
+  /** @type {ReturnType<typeof burstChart> | null} */
+  let burstView = null;
+  /** The trigger's time on this recording's axis, s. @param {BurstInfo} b */
+  const burstTime = (b) => (rec.start_tick != null ? (b.trigger_tick - rec.start_tick) / rate + b.trigger_offset_ms / 1000 : NaN);
+  function showBursts() {
+    const list = burstsPanel.querySelector(".burst-list");
+    burstsPanel.dataset.count = String(bursts.length);
+    list.innerHTML = bursts.length
+      ? bursts.map((b) => burstRow(b, burstTime(b), b.burst_index === state.burst)).join("")
+      : `<li class="muted">${rec.dump_id == null ? "A live recording has no event bursts." : "No event bursts in this segment (the board records them from flash format 2 on, when |a| leaves its band around 1 g)."}</li>`;
+  }
+  burstsPanel.querySelector(".burst-list").addEventListener("click", (e) => {
+    const btn = /** @type {HTMLElement} */ (e.target).closest(".burst-open");
+    if (!btn) return;
+    const b = Number(/** @type {HTMLElement} */ (btn).dataset.burst);
+    openBurst(b);
+    const bt = burstTime(bursts.find((x) => x.burst_index === b));
+    if (Number.isFinite(bt)) setPlayhead(bt, true);
+  });
+  /** Open burst `burstIndex` of this segment as its waveform chart. @param {number} burstIndex */
+  async function openBurst(burstIndex) {
+    const info = bursts.find((b) => b.burst_index === burstIndex);
+    if (!info || rec.dump_id == null) return;
+    state.burst = burstIndex;
+    showBursts();
+    saveUrl();
+    burstViewEl.hidden = false;
+    burstViewEl.dataset.burst = String(burstIndex);
+    burstViewEl.dataset.state = "loading";
+    burstViewEl.querySelector("h3").textContent = `Burst ${burstIndex}: ${burstReason(info)} at ${num(burstTime(info), 2)} s`;
+    burstViewEl.querySelector(".burst-figures").textContent = burstFigures(info);
+    let samples;
+    try {
+      samples = await api.burst(rec.dump_id, info.segment_index, info.burst_index, info.board_serial);
+    } catch (err) {
+      burstViewEl.dataset.state = "failed";
+      burstViewEl.querySelector(".burst-host").innerHTML = `<p class="warn">The burst could not be loaded: ${esc(err.message)}</p>`;
+      return;
+    }
+    if (state.burst !== burstIndex) return; // another was opened meanwhile
+    burstView?.destroy();
+    const host = /** @type {HTMLElement} */ (burstViewEl.querySelector(".burst-host"));
+    host.replaceChildren();
+    const legend = burstViewEl.querySelector(".readout");
+    legend.replaceChildren();
+    burstView = burstChart(host, samples, { unit: state.burstUnit, width: Math.max(320, host.clientWidth || burstsPanel.clientWidth - 30), height: 260, legendHost: legend });
+    burstViewEl.dataset.state = "shown";
+    window.mrec.recording.burstChart = burstView;
+  }
+  burstViewEl.querySelector(".units").addEventListener("change", (e) => {
+    state.burstUnit = /** @type {HTMLInputElement} */ (e.target).value;
+    burstView?.setUnit(state.burstUnit);
+  });
+  burstViewEl.querySelector(".burst-close").addEventListener("click", () => {
+    burstView?.destroy();
+    burstView = null;
+    state.burst = null;
+    burstViewEl.hidden = true;
+    showBursts();
+    saveUrl();
+  });
+
   // ---------------- initial zoom and playhead from the URL
   const from = Number(params.get("from")), to = Number(params.get("to"));
   if (Number.isFinite(from) && Number.isFinite(to) && to > from) group.setZoom(from, to);
@@ -402,6 +615,28 @@ export async function mount(el, { match, params }) {
     setPlayhead(state.t);
     fitPasses(2);
   });
+  for (const key of (params.get("charts") || "").split(",")) if (key) addFieldChart(key);
+  const wantedEvent = Number(params.get("event"));
+  const wantedBurst = Number(params.get("burst"));
+  api
+    .recordingBursts(id)
+    .then((list) => {
+      bursts = list;
+      showBursts();
+      if (params.has("burst") && Number.isFinite(wantedBurst)) openBurst(wantedBurst);
+    })
+    .catch((err) => {
+      burstsPanel.querySelector(".burst-list").innerHTML = `<li class="warn">The bursts could not be loaded: ${esc(err.message)}</li>`;
+    })
+    .then(() => api.recordingEvents(id))
+    .then((list) => {
+      events = list;
+      showEvents();
+      if (params.has("event") && Number.isFinite(wantedEvent)) selectEvent(wantedEvent);
+    })
+    .catch((err) => {
+      eventsPanel.querySelector(".event-list").innerHTML = `<p class="warn">The events could not be loaded: ${esc(err.message)}</p>`;
+    });
 
   // ---------------- resize
   let resizeTimer = null;
@@ -416,7 +651,7 @@ export async function mount(el, { match, params }) {
 
   // For the browser tests and for people poking at the page from the console.
   window.mrec = Object.assign(window.mrec || {}, {
-    recording: { id, charts, trace, group, viewer, state, setPlayhead, setPlaying, points: t.length },
+    recording: { id, charts, fieldCharts, trace, group, viewer, state, setPlayhead, setPlaying, selectEvent, openBurst, addFieldChart, points: t.length, events: () => events, bursts: () => bursts },
   });
 
   return {
@@ -428,9 +663,17 @@ export async function mount(el, { match, params }) {
       viewer.dispose();
       group.destroy();
       trace.destroy();
+      burstView?.destroy();
       if (window.mrec) delete window.mrec.recording;
     },
-    update() {},
+    /** Only the query changed (a link from the trip page to an event or a time of this recording). @param {URLSearchParams} next */
+    update(next) {
+      const ev = events.find((e) => String(e.id) === next.get("event"));
+      if (ev) selectEvent(ev.id);
+      else if (next.has("t")) setPlayhead(Number(next.get("t")), true);
+      const b = Number(next.get("burst"));
+      if (next.has("burst") && Number.isFinite(b) && b !== state.burst) openBurst(b);
+    },
   };
 }
 

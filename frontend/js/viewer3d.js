@@ -27,6 +27,8 @@ export class Viewer3D {
     this.frame = null;
     /** @type {number | null} */
     this.raf = null;
+    /** @type {string | null | undefined} the struck face to show once the session is open */
+    this.face = undefined;
     host.innerHTML = `<div class="viewer-msg">${message}</div>`;
   }
 
@@ -39,6 +41,7 @@ export class Viewer3D {
     }
     this.owned = true;
     this.attach(info);
+    if (this.face !== undefined) this.highlight(this.face);
     return info;
   }
 
@@ -73,6 +76,16 @@ export class Viewer3D {
     this.raf = requestAnimationFrame(() => {
       this.raf = null;
       this.flush();
+    });
+  }
+
+  /** Show the face an event struck on the model in red (null clears); sent once the session is
+   * open. @param {string | null} face */
+  highlight(face) {
+    this.face = face;
+    if (!this.info || !this.owned || this.closed) return;
+    api.viewer.highlight(this.info.token, face).catch(() => {
+      /* the replay still works without the highlight (a face name the server does not know) */
     });
   }
 

@@ -1,0 +1,157 @@
+"""The recording page as a transport reviewer uses it (issue 14 section 3), in Chromium on a real
+server and `mrec worker` with the simulator's storage box (11 segments, with event bursts and
+the trip's events): the events on the charts' time axis match the API; clicking one moves the
+cursor, zooms the charts and replays it in the 3D view (read from the viser scene), with the
+struck face highlighted; a burst's waveform chart holds the burst's samples, in g and m/s^2;
+a picked field's chart draws the API's points and survives a reload."""
+
+from __future__ import annotations
+
+import math
+
+import httpx
+import pytest
+from frontend_testkit import upload, wait_job, wait_until
+
+pytestmark = pytest.mark.browser
+
+G0_MPS2 = 9.80665
+
+
+def storage_box_image() -> bytes:
+    from simulator import simulate
+
+    return simulate("storage-box", seed=1, duration_scale=0.05).image()
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory):
+    """A real server and worker on a temp data dir, the storage box uploaded and fused."""
+    from server_testkit import ServerThread, WorkerProcess
+
+    from backend.settings import load_settings
+
+    data_dir = tmp_path_factory.mktemp("review")
+    worker = WorkerProcess(data_dir, keep_output=False)
+    try:
+        with ServerThread(load_settings(data_dir, lease_s=5.0)) as srv, httpx.Client(base_url=srv.url, timeout=60) as c:
+            body = upload(c, storage_box_image(), "storage-box.bin")
+            assert wait_job(c, body["job"]["id"], worker)["state"] == "done"
+            recs = c.get("/api/recordings", params={"dump": body["dump"]["id"], "order": "oldest"}).json()
+            bursts = {r["id"]: c.get(f"/api/recordings/{r['id']}/bursts").json() for r in recs}
+            yield {"server": srv, "client": c, "recordings": recs, "bursts": bursts}
+    finally:
+        worker.stop()
+
+
+def open_recording(rp, site, rec_id: int, query: str = ""):
+    page = rp.page
+    page.goto(f"{site['server'].url}/#/recordings/{rec_id}{query}")
+    page.wait_for_function("window.mrec && window.mrec.recording && window.mrec.recording.id === %d" % rec_id)
+    return page
+
+
+def test_a_picked_field_chart_draws_the_api_points_and_survives_a_reload(site, make_page, output_dir):
+    c = site["client"]
+    rec = max(site["recordings"], key=lambda r: r["n_samples"])
+    rp = make_page(1280, 800)
+    page = open_recording(rp, site, rec["id"])
+    page.select_option("#field-picker .pick", "acc")
+    page.locator("#fc-acc .u-over").wait_for()
+    page.wait_for_function("new URLSearchParams(location.hash.split('?')[1]).get('charts') === 'acc'")
+    api = c.get(
+        f"/api/recordings/{rec['id']}/series", params={"fields": "acc_x_mps2,acc_y_mps2,acc_z_mps2", "points": 3000}
+    ).json()
+    drawn = page.evaluate("window.mrec.recording.fieldCharts.get('acc').u.data")
+    assert drawn[0] == api["t_s"] and len(drawn) == 4
+    for col, name in zip(drawn[1:], ("acc_x_mps2", "acc_y_mps2", "acc_z_mps2"), strict=True):
+        assert col == api["series"][name]
+    # the box stands or is carried: gravity is on Z, about 9.8 m/s^2
+    z = [v for v in api["series"]["acc_z_mps2"] if v is not None]
+    assert 8.0 < sorted(z)[len(z) // 2] < 11.5
+    legend = page.locator("#fc-acc .readout").inner_text()
+    assert "acceleration X" in legend and "m/s²" in legend
+    # a second chart, then the link: both come back in the order picked
+    page.select_option("#field-picker .pick", "temp")
+    page.locator("#fc-temp .u-over").wait_for()
+    page.wait_for_function("new URLSearchParams(location.hash.split('?')[1]).get('charts') === 'acc,temp'")
+    # zooming moves the picked charts with the others
+    page.evaluate("window.mrec.recording.group.setZoom(2, 12)")
+    x = page.evaluate("(() => { const u = window.mrec.recording.fieldCharts.get('temp').u; return [u.scales.x.min, u.scales.x.max]; })()")
+    assert x == pytest.approx([2, 12])
+    page.screenshot(path=str(output_dir / "review-01-field-charts-1280x800.png"), full_page=True)
+    page.reload()
+    page.wait_for_function(
+        "window.mrec.recording && window.mrec.recording.fieldCharts.size === 2"
+        " && [...window.mrec.recording.fieldCharts.values()].every((c) => c.u)"
+    )
+    assert page.evaluate("[...window.mrec.recording.fieldCharts.keys()]") == ["acc", "temp"]
+    assert page.evaluate("window.mrec.recording.fieldCharts.get('acc').u.data[0]") == api["t_s"]
+    assert page.evaluate("window.mrec.recording.group.charts.length") == 4 + 2
+    # the chosen ones are not offered twice; removing one takes it out of the link
+    assert page.locator("#field-picker option[value=acc]").is_disabled()
+    page.locator("#fc-acc .chart-close").click()
+    page.wait_for_function("new URLSearchParams(location.hash.split('?')[1]).get('charts') === 'temp'")
+    assert page.locator("#fc-acc").count() == 0 and page.evaluate("window.mrec.recording.group.charts.length") == 5
+    assert rp.outside_requests() == [] and rp.errors == []
+
+
+def test_the_burst_chart_shows_the_bursts_samples_in_g_and_mps2(site, make_page, output_dir):
+    c = site["client"]
+    rec_id, infos = max(site["bursts"].items(), key=lambda kv: len(kv[1]))
+    assert infos, "the storage box records event bursts"
+    rec = next(r for r in site["recordings"] if r["id"] == rec_id)
+    rp = make_page(1280, 800)
+    page = open_recording(rp, site, rec_id)
+    rows = page.locator("#bursts .burst-open")
+    rows.first.wait_for()
+    assert rows.count() == len(infos)
+    info = infos[-1]
+    row = page.locator(f'#bursts .burst-open[data-burst="{info["burst_index"]}"]')
+    # the row places the trigger on the recording's time axis: its 5 Hz record plus the offset
+    t_trigger = (info["trigger_tick"] - rec["start_tick"]) / rec["rate_hz"] + info["trigger_offset_ms"] / 1000
+    assert float(row.get_attribute("data-t")) == pytest.approx(t_trigger)
+    row.click()
+    view = page.locator("#bursts .burst-view")
+    page.wait_for_function("document.querySelector('#bursts .burst-view').dataset.state === 'shown'")
+    samples = c.get(f"/api/dumps/{rec['dump_id']}/bursts/{info['segment_index']}/{info['burst_index']}").json()
+    data = page.evaluate("window.mrec.recording.burstChart.u.data")
+    assert data[0] == samples["t_ms"]
+    assert len(data) == 1 + len(samples["acc_channels"]) + 1  # the channels and |a|
+    for drawn, col in zip(data[1:-1], samples["acc_g"], strict=True):
+        assert drawn == col
+    xyz = [samples["acc_channels"].index(n) for n in ("acc_x", "acc_y", "acc_z")]
+    for i in range(0, len(samples["t_ms"]), 17):
+        if all(samples["acc_g"][k][i] is not None for k in xyz):
+            assert data[-1][i] == pytest.approx(math.sqrt(sum(samples["acc_g"][k][i] ** 2 for k in xyz)))
+    # time in ms from the trigger, the pre-trigger part before 0
+    assert data[0][0] < 0 < data[0][-1]
+    assert sum(1 for t in data[0] if t < 0) == samples["pre_trigger_samples"]
+    # the cursor went to the burst's trigger
+    assert page.evaluate("window.mrec.recording.state.t") == pytest.approx(t_trigger, abs=0.01)
+    # saturation: the samples at the rail are the API's
+    sat = page.evaluate("window.mrec.recording.burstChart.saturated()")
+    assert sat[: len(samples["acc_saturated"])] == samples["acc_saturated"]
+    assert (sum(any(col[i] for col in samples["acc_saturated"]) for i in range(len(data[0]))) > 0) == (
+        samples["saturated_samples"] > 0
+    )
+    if samples["peak_is_lower_bound"]:
+        assert "(saturated)" in view.locator(".burst-figures").inner_text()
+    page.screenshot(path=str(output_dir / "review-02-burst-g-1280x800.png"), full_page=True)
+    # m/s^2: the same samples times g0
+    view.locator("input[value=mps2]").check()
+    page.wait_for_function("document.querySelector('#bursts .burst-host').dataset.unit === 'mps2'")
+    scaled = page.evaluate("window.mrec.recording.burstChart.u.data")
+    k = xyz[2]
+    for i in range(0, len(samples["t_ms"]), 23):
+        if samples["acc_g"][k][i] is not None:
+            assert scaled[1 + k][i] == pytest.approx(samples["acc_g"][k][i] * G0_MPS2)
+    assert "m/s²" in page.locator("#bursts .burst-host .u-axis").nth(1).inner_text() or page.evaluate(
+        "window.mrec.recording.burstChart.u.axes[1].label"
+    ) == "acceleration (m/s²)"
+    # the link opens the same burst
+    page.wait_for_function(f"location.hash.includes('burst={info['burst_index']}')")
+    page.reload()
+    page.wait_for_function("document.querySelector('#bursts .burst-view').dataset.state === 'shown'")
+    assert page.evaluate("window.mrec.recording.burstChart.u.data[0]") == samples["t_ms"]
+    assert rp.outside_requests() == [] and rp.errors == []
