@@ -19,7 +19,11 @@ LINT = [
     "import sys; from importlinter.cli import lint_imports_command; sys.exit(lint_imports_command())",
     "--no-cache",
 ]
-SQL = re.compile(r"^\s*(SELECT|INSERT|UPDATE|DELETE|CREATE|ALTER|DROP|PRAGMA|BEGIN|COMMIT|ROLLBACK)\b", re.I)
+# a statement (a keyword and what it acts on) or a bare transaction word; the lone word "drop"
+# is an event kind (transport: shock, drop, tilt), not SQL
+SQL = re.compile(
+    r"^\s*(?:(?:SELECT|INSERT|UPDATE|DELETE|CREATE|ALTER|DROP|PRAGMA)\s+\S|(?:BEGIN|COMMIT|ROLLBACK)\b)", re.I
+)
 
 
 def _lint(root: Path) -> subprocess.CompletedProcess:

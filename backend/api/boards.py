@@ -3,15 +3,16 @@
 from __future__ import annotations
 
 import json
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Body, Query
-from pydantic import BaseModel, ConfigDict, WithJsonSchema
+from pydantic import BaseModel, ConfigDict, Field, WithJsonSchema
 
 from backend.api.calibration_schema import CALIBRATION_JSON_SCHEMA
-from backend.api.common import ERRORS, App, Caller, FreeText, OneLine, ShortText, SqlInt
+from backend.api.common import ERRORS, App, Caller, EventCounts, FreeText, OneLine, ShortText, SqlInt, event_counts
 from backend.times import ms_to_iso
 from backend.usecases import boards, calibrations
+from backend.usecases.trips import DEFAULT_PROFILE
 
 router = APIRouter(prefix="/api/boards", tags=["boards"], responses=ERRORS)
 
@@ -30,6 +31,13 @@ class Board(BaseModel):
     last_dump_id: int | None
     last_dump_at: str | None
     last_recorded_utc: str | None
+    transport_profile: Literal["fragile", "standard", "robust"] = Field(
+        description="the event profile its trips are judged by (transport.profiles; default standard)"
+    )
+    transport_profile_set: bool = Field(description="false: the default profile, none set on the board")
+    event_counts: EventCounts = Field(description="its trips' events by severity for its profile")
+    events_unreviewed: int
+    trips_failed: int = Field(description="trips whose verdict is fail")
 
 
 class BoardPatch(BaseModel):
@@ -41,6 +49,10 @@ class BoardPatch(BaseModel):
     name: OneLine | None = None
     notes: FreeText | None = None
     measures_airspeed: bool | None = None
+    transport_profile: Literal["fragile", "standard", "robust"] | None = Field(
+        None, description="the board's event profile; its stored trips are judged again (no detection)"
+    )
+    clear_transport_profile: bool = Field(False, description="true: back to the default profile")
 
 
 class CalibrationOut(BaseModel):
@@ -72,6 +84,11 @@ def _board(row: dict) -> Board:
         last_dump_id=row["last_dump_id"],
         last_dump_at=row["last_dump_at"],
         last_recorded_utc=ms_to_iso(row["last_recorded_utc_ms"]),
+        transport_profile=row["transport_profile"] or DEFAULT_PROFILE,
+        transport_profile_set=row["transport_profile"] is not None,
+        event_counts=event_counts(row),
+        events_unreviewed=row["events_unreviewed"],
+        trips_failed=row["trips_failed"],
     )
 
 
@@ -100,7 +117,13 @@ def get_board(serial: SqlInt, app: App, actor: Caller) -> Board:
 def patch_board(serial: SqlInt, patch: BoardPatch, app: App, actor: Caller) -> Board:
     return _board(
         boards.edit_board(
-            app, actor, serial, name=patch.name, notes=patch.notes, measures_airspeed=patch.measures_airspeed
+            app,
+            actor,
+            serial,
+            name=patch.name,
+            notes=patch.notes,
+            measures_airspeed=patch.measures_airspeed,
+            transport_profile="" if patch.clear_transport_profile else patch.transport_profile,
         )
     )
 

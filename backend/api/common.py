@@ -44,6 +44,21 @@ FreeText = Annotated[str, StringConstraints(max_length=NOTE_MAX, pattern=r"^[^\x
 ShortText = Annotated[str, StringConstraints(max_length=TEXT_MAX, pattern=r"^[^\x00-\x08\x0b\x0c\x0e-\x1f\x7f]*$")]
 
 
+class EventCounts(BaseModel):
+    """A trip's (or a fleet's) events by severity for the board's event profile, and the
+    minutes beyond its temperature or pressure-altitude limits (excursions)."""
+
+    high: int
+    medium: int
+    low: int
+    excursions: int
+
+
+def event_counts(row: dict) -> EventCounts:
+    """The counts of a board or dump row (columns events_high, ...; none yet: zeros)."""
+    return EventCounts(**{k: int(row.get(f"events_{k}") or 0) for k in ("high", "medium", "low", "excursions")})
+
+
 class ErrorBody(BaseModel):
     code: str
     message: str

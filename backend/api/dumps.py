@@ -8,11 +8,21 @@ from collections.abc import AsyncIterator
 from fastapi import APIRouter, Query, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, JSONResponse
-from pydantic import BaseModel
+from pydantic import BaseModel, Field
 from python_multipart.multipart import MultipartParser, parse_options_header
 
 from backend import intake
-from backend.api.common import ERRORS, ApiError, App, Caller, ErrorResponse, SqlInt, SqlOffset
+from backend.api.common import (
+    ERRORS,
+    ApiError,
+    App,
+    Caller,
+    ErrorResponse,
+    EventCounts,
+    SqlInt,
+    SqlOffset,
+    event_counts,
+)
 from backend.api.jobs import Job, job_model
 from backend.errors import ServiceError, disk_full_error, storage_full
 from backend.permissions import Resource
@@ -33,6 +43,13 @@ class Dump(BaseModel):
     status: str  # queued | processing | ready | failed
     parse_report: dict
     recording_ids: list[int]
+    trip_verdict: str | None = Field(
+        description="pass, fail or undetermined for the board's profile; null: no trip yet"
+    )
+    trip_profile: str | None
+    trip_error: str | None = Field(description="why the dump has no trip report (detection failed, no records)")
+    event_counts: EventCounts
+    events_unreviewed: int
 
 
 class UploadResult(BaseModel):
@@ -66,6 +83,11 @@ def dump_model(row: dict) -> Dump:
         status=row["status"],
         parse_report=row["parse_report"],
         recording_ids=row["recording_ids"],
+        trip_verdict=row.get("trip_verdict"),
+        trip_profile=row.get("trip_profile"),
+        trip_error=row.get("trip_error"),
+        event_counts=event_counts(row),
+        events_unreviewed=int(row.get("events_unreviewed") or 0),
     )
 
 

@@ -27,7 +27,7 @@ class Job(BaseModel):
     dump_id: int
     reason: str  # upload | reprocess | calibration
     state: str  # queued | running | done | failed
-    stage: str  # queued, claimed, parse, fuse, store, done, failed
+    stage: str  # queued, claimed, parse, fuse, events, store, done, failed
     percent: float
     attempts: int
     error: str | None

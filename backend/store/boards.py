@@ -16,7 +16,14 @@ _SUMMARY = """
            (SELECT MAX(d.received_at) FROM dumps d WHERE d.board_id = b.id) AS last_dump_at,
            (SELECT d.id FROM dumps d WHERE d.board_id = b.id ORDER BY d.received_at DESC, d.id DESC LIMIT 1)
                AS last_dump_id,
-           (SELECT MAX(r.end_utc_ms) FROM recordings r WHERE r.board_id = b.id) AS last_recorded_utc_ms
+           (SELECT MAX(r.end_utc_ms) FROM recordings r WHERE r.board_id = b.id) AS last_recorded_utc_ms,
+           (SELECT COALESCE(SUM(t.n_high), 0) FROM trips t WHERE t.board_id = b.id) AS events_high,
+           (SELECT COALESCE(SUM(t.n_medium), 0) FROM trips t WHERE t.board_id = b.id) AS events_medium,
+           (SELECT COALESCE(SUM(t.n_low), 0) FROM trips t WHERE t.board_id = b.id) AS events_low,
+           (SELECT COALESCE(SUM(t.n_excursions), 0) FROM trips t WHERE t.board_id = b.id) AS events_excursions,
+           (SELECT COUNT(*) FROM events e JOIN trips t ON t.id = e.trip_id
+             WHERE t.board_id = b.id AND e.reviewed = 0) AS events_unreviewed,
+           (SELECT COUNT(*) FROM trips t WHERE t.board_id = b.id AND t.verdict = 'fail') AS trips_failed
     FROM boards b LEFT JOIN calibrations c ON c.id = b.calibration_id
 """
 
@@ -57,8 +64,14 @@ class SqliteBoards(Repository):
         return list(self._db.query(_SUMMARY + " WHERE b.serial = ?", [int(serial)]))
 
     def update(
-        self, serial: int, name: str | None = None, notes: str | None = None, measures_airspeed: bool | None = None
+        self,
+        serial: int,
+        name: str | None = None,
+        notes: str | None = None,
+        measures_airspeed: bool | None = None,
+        transport_profile: str | None = None,
     ) -> dict:
+        """Only the fields given change; `transport_profile` "" clears it (the default again)."""
         with self._connections.transaction() as db:
             board = self.get(serial)
             if name is not None:
@@ -68,6 +81,10 @@ class SqliteBoards(Repository):
             if measures_airspeed is not None:
                 db.execute(
                     "UPDATE boards SET measures_airspeed = ? WHERE id = ?", [int(measures_airspeed), board["id"]]
+                )
+            if transport_profile is not None:
+                db.execute(
+                    "UPDATE boards SET transport_profile = ? WHERE id = ?", [transport_profile or None, board["id"]]
                 )
         return self.get(serial)
 

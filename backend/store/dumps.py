@@ -22,8 +22,13 @@ from backend.store.jobs import SqliteJobs
 _SELECT = """
     SELECT d.*, b.serial AS board_serial,
            (SELECT json_group_array(id) FROM (SELECT id FROM recordings r WHERE r.dump_id = d.id
-                                              ORDER BY segment_index)) AS recording_ids
-    FROM dumps d LEFT JOIN boards b ON b.id = d.board_id
+                                              ORDER BY segment_index)) AS recording_ids,
+           t.verdict AS trip_verdict, t.profile AS trip_profile, t.error AS trip_error,
+           t.n_high AS events_high, t.n_medium AS events_medium, t.n_low AS events_low,
+           t.n_excursions AS events_excursions,
+           (SELECT COUNT(*) FROM events e WHERE e.trip_id = t.id AND e.reviewed = 0) AS events_unreviewed,
+           t.id AS trip_id
+    FROM dumps d LEFT JOIN boards b ON b.id = d.board_id LEFT JOIN trips t ON t.dump_id = d.id
 """
 
 

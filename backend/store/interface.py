@@ -18,6 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from backend.store.recordings import SegmentResult
+from backend.store.trips import TripWrite
 
 
 class Boards(Protocol):
@@ -26,7 +27,12 @@ class Boards(Protocol):
     def ids_by_serial(self, serials: Iterable[int]) -> dict[int, int]: ...
     def summaries(self, serial: int | None = None) -> list[dict]: ...
     def update(
-        self, serial: int, name: str | None = None, notes: str | None = None, measures_airspeed: bool | None = None
+        self,
+        serial: int,
+        name: str | None = None,
+        notes: str | None = None,
+        measures_airspeed: bool | None = None,
+        transport_profile: str | None = None,
     ) -> dict: ...
     def put_calibration(self, board_id: int, calibration_json: str | Callable[[int], str], note: str = "") -> dict: ...
     def get_calibration(self, calibration_id: int) -> dict: ...
@@ -113,6 +119,31 @@ class Recordings(Protocol):
     def finish_live(self, recording_id: int, damage: dict | None = None) -> dict: ...
 
 
+class Trips(Protocol):
+    """A dump's (or a live recording's) detected trip and its events with their reviews."""
+
+    def put(
+        self, write: TripWrite, *, dump_id: int | None = None, recording_id: int | None = None, tolerance_s: float
+    ) -> int: ...
+    def for_dump(self, dump_id: int) -> dict | None: ...
+    def for_recording(self, recording_id: int) -> dict | None: ...
+    def of_board(self, board_id: int) -> list[dict]: ...
+    def events(
+        self,
+        *,
+        trip_id: int | None = None,
+        recording_id: int | None = None,
+        kinds: Iterable[str] | None = None,
+        severities: Iterable[str] | None = None,
+        reviewed: bool | None = None,
+    ) -> list[dict]: ...
+    def get_event(self, event_id: int) -> dict: ...
+    def review(self, event_id: int, reviewed: bool, note: str, reviewer: str) -> dict: ...
+    def set_evaluation(
+        self, trip_id: int, profile: str, verdict: str | None, counts: dict, severities: dict[tuple[str, int], tuple]
+    ) -> None: ...
+
+
 class Workers(Protocol):
     def beat(self, worker_id: str, host: str, pid: int, state: str | None = None, note: str | None = None) -> None: ...
     def remove(self, worker_id: str) -> None: ...
@@ -124,6 +155,7 @@ class Store(Protocol):
     dumps: Dumps
     jobs: JobQueue
     recordings: Recordings
+    trips: Trips
     workers: Workers
 
     def transaction(self) -> AbstractContextManager[Any]: ...

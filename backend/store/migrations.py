@@ -139,7 +139,61 @@ CREATE TABLE workers (
 );
 """
 
-MIGRATIONS: list[str] = [_V1, _V2, _V3]
+# The trip of each dump (or live recording) as the transport library detected it after fusion,
+# and one row per event with a stable id and its review; a board's event profile (NULL: the
+# default, transport.profiles' "standard"). Severities are stored for the board's profile so
+# that the fleet's counts need no evaluation; changing the profile re-evaluates them.
+_TRIPS_AND_EVENTS = """
+ALTER TABLE boards ADD COLUMN transport_profile TEXT;
+
+CREATE TABLE trips (
+    id INTEGER PRIMARY KEY,
+    dump_id INTEGER UNIQUE REFERENCES dumps(id) ON DELETE CASCADE,
+    recording_id INTEGER UNIQUE REFERENCES recordings(id) ON DELETE CASCADE,
+    board_id INTEGER NOT NULL REFERENCES boards(id) ON DELETE CASCADE,
+    report TEXT CHECK (report IS NULL OR json_valid(report)),
+    segments TEXT NOT NULL DEFAULT '[]' CHECK (json_valid(segments)),
+    track TEXT NOT NULL DEFAULT '{}' CHECK (json_valid(track)),
+    error TEXT,
+    profile TEXT NOT NULL,
+    verdict TEXT,
+    n_high INTEGER NOT NULL DEFAULT 0,
+    n_medium INTEGER NOT NULL DEFAULT 0,
+    n_low INTEGER NOT NULL DEFAULT 0,
+    n_excursions INTEGER NOT NULL DEFAULT 0,
+    calibration_id INTEGER REFERENCES calibrations(id) ON DELETE SET NULL,
+    detect_ms REAL,
+    detected_at TEXT NOT NULL,
+    CHECK ((dump_id IS NULL) <> (recording_id IS NULL))
+);
+CREATE INDEX trips_board ON trips(board_id);
+
+CREATE TABLE events (
+    id INTEGER PRIMARY KEY,
+    trip_id INTEGER NOT NULL REFERENCES trips(id) ON DELETE CASCADE,
+    recording_id INTEGER REFERENCES recordings(id) ON DELETE SET NULL,
+    kind TEXT NOT NULL CHECK (kind IN ('shock', 'drop', 'tilt')),
+    kind_index INTEGER NOT NULL,
+    t_s REAL NOT NULL,
+    utc_ms INTEGER,
+    t_recording_s REAL,
+    quality TEXT NOT NULL,
+    severity TEXT NOT NULL CHECK (severity IN ('high', 'medium', 'low')),
+    verdict TEXT NOT NULL CHECK (verdict IN ('pass', 'fail', 'undetermined')),
+    detail TEXT NOT NULL CHECK (json_valid(detail)),
+    reviewed INTEGER NOT NULL DEFAULT 0 CHECK (reviewed IN (0, 1)),
+    review_note TEXT NOT NULL DEFAULT '',
+    reviewed_by TEXT,
+    reviewed_at TEXT,
+    created_at TEXT NOT NULL,
+    updated_at TEXT NOT NULL,
+    UNIQUE (trip_id, kind, kind_index)
+);
+CREATE INDEX events_trip_time ON events(trip_id, t_s);
+CREATE INDEX events_recording_time ON events(recording_id, t_s);
+"""
+
+MIGRATIONS: list[str] = [_V1, _V2, _V3, _TRIPS_AND_EVENTS]
 
 
 def _sync_sample_columns(db: sqlite_utils.Database) -> None:

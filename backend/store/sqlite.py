@@ -12,6 +12,7 @@ from backend.store.dumps import SqliteDumps
 from backend.store.jobs import SqliteJobs
 from backend.store.migrations import schema_version
 from backend.store.recordings import SqliteRecordings
+from backend.store.trips import SqliteTrips
 from backend.store.workers import SqliteWorkers
 
 
@@ -27,6 +28,7 @@ class SqliteStore:
         self.jobs = SqliteJobs(self._connections)
         self.dumps = SqliteDumps(self._connections, settings, self.jobs)
         self.recordings = SqliteRecordings(self._connections, self.boards)
+        self.trips = SqliteTrips(self._connections)
         self.workers = SqliteWorkers(self._connections)
 
     def transaction(self) -> AbstractContextManager[Any]:

@@ -2,9 +2,10 @@
 
 from __future__ import annotations
 
-from backend.errors import NotFound
+from backend.errors import Invalid, NotFound
 from backend.permissions import Actor, Resource
 from backend.usecases.context import App
+from backend.usecases.trips import reevaluate_board
 
 
 def list_boards(app: App, actor: Actor) -> list[dict]:
@@ -29,13 +30,32 @@ def edit_board(
     name: str | None = None,
     notes: str | None = None,
     measures_airspeed: bool | None = None,
+    transport_profile: str | None = None,
     create: bool = False,
 ) -> dict:
     """Rename a board, change its notes, or say whether it has a pitot (`measures_airspeed`:
     without one its airspeed is not shown); `create`: a board not seen yet is added first (the
-    demo names its boards before their first dump)."""
+    demo names its boards before their first dump); `transport_profile`: its event profile
+    (a transport.profiles name, "" for the default), its stored trips judged again."""
     app.permissions.require(actor, "board.edit", Resource("board", serial))
     if create:
         app.store.boards.get_or_create(serial)
-    app.store.boards.update(serial, name=name, notes=notes, measures_airspeed=measures_airspeed)
+    if transport_profile:
+        from transport import ProfileError, get_profile
+
+        try:
+            get_profile(transport_profile)
+        except ProfileError as exc:
+            raise Invalid(str(exc), code="unknown_profile") from None
+    with app.store.transaction():
+        before = app.store.boards.get(serial)
+        app.store.boards.update(
+            serial,
+            name=name,
+            notes=notes,
+            measures_airspeed=measures_airspeed,
+            transport_profile=transport_profile,
+        )
+        if transport_profile is not None and (transport_profile or None) != before["transport_profile"]:
+            reevaluate_board(app, actor, serial)
     return get_board(app, actor, serial)

@@ -13,6 +13,7 @@ from collections.abc import Callable
 
 from backend.permissions import Actor, Resource
 from backend.store import LeaseLost, SegmentResult  # noqa: F401  (LeaseLost: what fuse_job raises)
+from backend.usecases import trips
 from backend.usecases.context import App
 from ingest import record_counter
 
@@ -134,6 +135,22 @@ def _segment_progress(progress: _Progress, done: int, n: int, total: int) -> Cal
     return on_progress
 
 
+def _detect_events(segments, fused_columns: list[dict]) -> trips.Detected:
+    """The trip and its events from the segments just fused (transport.detect), in the
+    segments' order; their recording ids are filled in once the results are stored."""
+    from transport.sources import segments_from_dump
+
+    inputs = [
+        trips.SegmentInput(int(s.segment_index), int(len(c["t_s"])), float(c["t_s"][0]) if len(c["t_s"]) else 0.0)
+        for s, c in zip(segments, fused_columns)
+    ]
+    try:
+        trip_segments = segments_from_dump(segments, fused_columns)
+    except ValueError as exc:
+        return trips.Detected(None, inputs, error=f"event detection failed: {exc}")
+    return trips.detect_trip(trip_segments, inputs)
+
+
 def fuse_job(app: App, actor: Actor, job: dict, owner: str) -> dict:
     """Fuse the job's dump, then replace its results in one transaction; the job's result.
     Raises LeaseLost when another worker took the job meanwhile (nothing is written)."""
@@ -157,6 +174,7 @@ def fuse_job(app: App, actor: Actor, job: dict, owner: str) -> dict:
 
     segments = [s for s in parsed.segments if s.n_records > 0]
     total = sum(s.n_records for s in segments) or 1
+    fused_columns: list[dict] = []
     done = 0
     results: list[SegmentResult] = []
     progress("fuse", 5, force=True)
@@ -165,6 +183,7 @@ def fuse_job(app: App, actor: Actor, job: dict, owner: str) -> dict:
             seg, calibration=calibration, progress=_segment_progress(progress, done, seg.n_records, total)
         )
         done += seg.n_records
+        fused_columns.append(columns)
         progress("fuse", 5 + 85 * done / total)
         results.append(
             SegmentResult(
@@ -179,15 +198,22 @@ def fuse_job(app: App, actor: Actor, job: dict, owner: str) -> dict:
             )
         )
 
+    progress("events", 90, force=True)
+    detected = _detect_events(segments, fused_columns)
     progress("store", 92, force=True)
     with store.transaction():
         store.jobs.fence(job["id"], owner)
         ids = store.recordings.replace_dump_results(dump["id"], board_id, cal_row["id"] if cal_row else None, results)
+        for seg_input, rec_id in zip(detected.inputs, ids):
+            seg_input.recording_id = rec_id
+        trips.store_dump_trip(app, actor, dump, detected, cal_row["id"] if cal_row else None)
         result = {
             "recording_ids": ids,
             "n_samples": done,
             "n_segments": len(results),
             "calibration_version": cal_row["version"] if cal_row else None,
+            "n_events": len(detected.report.events()) if detected.report is not None else 0,
+            "events_error": detected.error,
         }
         store.jobs.mark_done(job["id"], result)
         store.dumps.set_status(dump["id"], "ready")

@@ -31,6 +31,7 @@ BODIES = {
     ("POST", "/api/live/sessions/{session_id}/stream"): {"rate_hz": 10},
     ("POST", "/api/viewer/sessions"): {"recording_id": 1},
     ("PUT", "/api/viewer/sessions/{token}/cursor"): {"t_s": 0.0},
+    ("PUT", "/api/events/{event_id}/review"): {"reviewed": True, "note": ""},
 }
 
 
@@ -53,6 +54,7 @@ def _url(path: str) -> str:
         .replace("{token}", "t")
         .replace("{segment_index}", "0")
         .replace("{burst_index}", "0")
+        .replace("{event_id}", "1")
     )
 
 
