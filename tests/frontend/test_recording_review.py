@@ -77,7 +77,9 @@ def test_a_picked_field_chart_draws_the_api_points_and_survives_a_reload(site, m
     page.wait_for_function("new URLSearchParams(location.hash.split('?')[1]).get('charts') === 'acc,temp'")
     # zooming moves the picked charts with the others
     page.evaluate("window.mrec.recording.group.setZoom(2, 12)")
-    x = page.evaluate("(() => { const u = window.mrec.recording.fieldCharts.get('temp').u; return [u.scales.x.min, u.scales.x.max]; })()")
+    x = page.evaluate(
+        "(() => { const u = window.mrec.recording.fieldCharts.get('temp').u; return [u.scales.x.min, u.scales.x.max]; })()"
+    )
     assert x == pytest.approx([2, 12])
     page.screenshot(path=str(output_dir / "review-01-field-charts-1280x800.png"), full_page=True)
     page.reload()
@@ -146,12 +148,109 @@ def test_the_burst_chart_shows_the_bursts_samples_in_g_and_mps2(site, make_page,
     for i in range(0, len(samples["t_ms"]), 23):
         if samples["acc_g"][k][i] is not None:
             assert scaled[1 + k][i] == pytest.approx(samples["acc_g"][k][i] * G0_MPS2)
-    assert "m/s²" in page.locator("#bursts .burst-host .u-axis").nth(1).inner_text() or page.evaluate(
-        "window.mrec.recording.burstChart.u.axes[1].label"
-    ) == "acceleration (m/s²)"
+    assert (
+        "m/s²" in page.locator("#bursts .burst-host .u-axis").nth(1).inner_text()
+        or page.evaluate("window.mrec.recording.burstChart.u.axes[1].label") == "acceleration (m/s²)"
+    )
     # the link opens the same burst
     page.wait_for_function(f"location.hash.includes('burst={info['burst_index']}')")
     page.reload()
     page.wait_for_function("document.querySelector('#bursts .burst-view').dataset.state === 'shown'")
     assert page.evaluate("window.mrec.recording.burstChart.u.data[0]") == samples["t_ms"]
     assert rp.outside_requests() == [] and rp.errors == []
+
+
+def _session_for(server, recording_id):
+    sessions = [s for s in server.hub.sessions() if s.key == f"recording:{recording_id}"]
+    return sessions[-1] if sessions else None
+
+
+def _events(site):
+    """Every recording's events, from the API, for the recordings that have any."""
+    c = site["client"]
+    out = {}
+    for r in site["recordings"]:
+        evs = c.get(f"/api/recordings/{r['id']}/events").json()
+        if evs:
+            out[r["id"]] = evs
+    return out
+
+
+def _key_time(ev) -> float:
+    """Where the page puts an event on the recording's axis: its impact, peak or maximum."""
+    for name in ("t_impact_s", "t_peak_s", "t_max_s"):
+        if ev.get(name) is not None:
+            return ev["t_recording_s"] + ev[name] - ev["t_s"]
+    return ev["t_recording_s"]
+
+
+def test_events_on_the_charts_match_the_api_and_a_click_replays_one_in_3d(site, make_page, output_dir):
+    by_rec = _events(site)
+    assert by_rec, "the storage box's trip has events (its drop, shocks and tilt)"
+    # the recording with the most events, and in it an event with a struck face where there is one
+    rec_id, evs = max(by_rec.items(), key=lambda kv: len(kv[1]))
+    placed = [e for e in evs if e["t_recording_s"] is not None]
+    ev = next((e for e in placed if e["struck_face"]), placed[0])
+    rp = make_page(1280, 800)
+    page = open_recording(rp, site, rec_id)
+    page.wait_for_function(f"document.querySelector('#events').dataset.count === '{len(evs)}'")
+    # ---- the flags: one per placed event on every time chart, at the API's times
+    marks = page.evaluate("window.mrec.recording.group.marks.map((m) => [Number(m.id), m.t_s, m.letter])")
+    assert sorted(m[0] for m in marks) == sorted(e["id"] for e in placed)
+    for mid, t_s, letter in marks:
+        e = next(x for x in placed if x["id"] == mid)
+        assert t_s == pytest.approx(_key_time(e)) and letter == {"shock": "S", "drop": "D", "tilt": "T"}[e["kind"]]
+    n_charts = page.evaluate("window.mrec.recording.group.charts.length")
+    assert page.locator(".event-mark").count() == len(placed) * n_charts
+    flag = page.locator(f'#fig7 .event-mark[data-id="{ev["id"]}"] .flag')
+    flag.hover()
+    tip = page.locator(f'#fig7 .event-mark[data-id="{ev["id"]}"] .tip')
+    assert tip.is_visible() and ev["kind"] in tip.inner_text() and ev["severity"] in tip.inner_text()
+    # ---- the list: one row per event
+    assert page.locator("#events tr.event-row").count() == len(evs)
+    page.screenshot(path=str(output_dir / "review-03-events-1280x800.png"), full_page=True)
+
+    # ---- click the flag: the charts zoom around it, the replay runs through it and rests on it
+    flag.click()
+    page.wait_for_function(f"location.hash.includes('event={ev['id']}')")
+    key = _key_time(ev)
+    page.wait_for_function(
+        f"!window.mrec.recording.state.playing && Math.abs(window.mrec.recording.state.t - {key}) < 0.05", polling=100
+    )
+    zoom = page.evaluate(
+        "(() => { const u = window.mrec.recording.charts.roll; return [u.scales.x.min, u.scales.x.max]; })()"
+    )
+    assert zoom[0] <= key <= zoom[1] and zoom[1] - zoom[0] < 0.9 * (site_duration(site, rec_id))
+    session = _session_for(site["server"], rec_id)
+    assert session is not None
+    wait_until(lambda: abs(session.scene.t_s - key) < 0.05, "the 3D view at the event", page)
+    wait_until(lambda: session.scene.highlighted_face == ev["struck_face"], "the struck face highlighted", page)
+    if ev["struck_face"]:
+        from backend.viewer import RecordingScene
+
+        assert session.server.scene.get_handle_by_name(RecordingScene.HIGHLIGHT) is not None
+    assert page.locator(f'#events tr.event-row.selected[data-event-id="{ev["id"]}"]').count() == 1
+    page.screenshot(path=str(output_dir / "review-04-event-replayed-1280x800.png"))
+
+    # ---- the trip page's link: ?event= in a new page does the same
+    other = placed[-1]
+    rp2 = make_page(1280, 800)
+    page2 = open_recording(rp2, site, rec_id, f"?event={other['id']}")
+    k2 = _key_time(other)
+    page2.wait_for_function(
+        f"!window.mrec.recording.state.playing && Math.abs(window.mrec.recording.state.t - {k2}) < 0.05", polling=100
+    )
+    s2 = _session_for(site["server"], rec_id)
+    wait_until(
+        lambda: abs(s2.scene.t_s - k2) < 0.05 and s2.scene.highlighted_face == other["struck_face"], "replayed", page2
+    )
+    # ---- and a row of the list selects its event too
+    page2.locator(f'#events .event-go[data-event-id="{ev["id"]}"]').click()
+    page2.wait_for_function(
+        f"!window.mrec.recording.state.playing && Math.abs(window.mrec.recording.state.t - {key}) < 0.05", polling=100
+    )
+    assert rp.outside_requests() == [] and rp.errors == [] and rp2.errors == []
+
+
+def site_duration(site, rec_id) -> float:
+    return next(r for r in site["recordings"] if r["id"] == rec_id)["duration_s"]
