@@ -43,6 +43,7 @@ const OTHER_TRIGGER = { letter: "?", color: "#bdbdbd", text: "other" };
 export const triggerStyle = (name) => TRIGGERS[name] || { ...OTHER_TRIGGER, text: String(name).toLowerCase() };
 const SEG_MIN_PX = 22;
 const MIN_CHART_PX = 130; // a time chart (plot and its time axis) is never lower than this
+const BURST_CHART_PX = 260; // the burst waveform's height, axes included
 const LAST_AXIS_PX = 24; // the bottom chart's time axis has ticks and its label: this much more // a segment is never narrower than its letter
 
 /** The header's line about what a damaged recording lost (damage_summary from the API).
@@ -109,7 +110,7 @@ export async function mount(el, { match, params }) {
     <div class="rec-grid">
       <div class="col">
         ${chartPanel(TRACE.id, `${TRACE.figure} · ${TRACE.title}`, "chart-track")}
-        <section class="chart-panel viewer-panel" id="view3d"><h3>3D view <span class="readout"></span></h3>
+        <section class="chart-panel viewer-panel" id="view3d"><h3>3D view <span class="readout"></span><span class="event-note" hidden></span></h3>
           <div class="viewer-frame-wrap"></div>
           <div class="colorbar"><span>trajectory colour: speed</span><span class="vmin"></span><span class="ramp"></span><span class="vmax"></span>
             <span class="spacer"></span><span>model axes: <b style="color:#d62728">X forward</b>, <b style="color:#2ca02c">Y left</b>, <b style="color:#1f77b4">Z up</b></span></div>
@@ -521,7 +522,9 @@ export async function mount(el, { match, params }) {
     const a = Math.max(tStart, span.start - ZOOM_MARGIN_S), b = Math.min(tEnd, span.end + ZOOM_MARGIN_S);
     if (b > a) group.setZoom(a, b);
     viewer.highlight(ev.struck_face || null);
-    el.querySelector("#view3d h3 .readout").setAttribute("title", eventTitle(ev));
+    const note = el.querySelector("#view3d .event-note");
+    note.hidden = false;
+    note.textContent = `replaying ${eventTitle(ev)}${ev.struck_face ? " · struck face in red" : ""}`;
     const from = Math.max(tStart, span.start - REPLAY_BEFORE_S);
     const to = Math.min(tEnd, span.end + REPLAY_AFTER_S);
     setPlaying(false);
@@ -583,7 +586,7 @@ export async function mount(el, { match, params }) {
     host.replaceChildren();
     const legend = burstViewEl.querySelector(".readout");
     legend.replaceChildren();
-    burstView = burstChart(host, samples, { unit: state.burstUnit, width: Math.max(320, host.clientWidth || burstsPanel.clientWidth - 30), height: 260, legendHost: legend });
+    burstView = burstChart(host, samples, { unit: state.burstUnit, width: Math.max(320, host.clientWidth || burstsPanel.clientWidth - 30), height: BURST_CHART_PX, legendHost: legend });
     burstViewEl.dataset.state = "shown";
     window.mrec.recording.burstChart = burstView;
   }
@@ -642,7 +645,11 @@ export async function mount(el, { match, params }) {
   let resizeTimer = null;
   function onResize() {
     clearTimeout(resizeTimer);
-    resizeTimer = setTimeout(() => fitPasses(2), 120);
+    resizeTimer = setTimeout(() => {
+      fitPasses(2);
+      const host = burstViewEl.querySelector(".burst-host");
+      if (burstView && host.clientWidth) burstView.setSize({ width: host.clientWidth, height: BURST_CHART_PX });
+    }, 120);
   }
   window.addEventListener("resize", onResize);
   // Closing the tab: free the page's viser server now rather than after the idle timeout.
