@@ -108,7 +108,7 @@ def test_the_burst_chart_shows_the_bursts_samples_in_g_and_mps2(site, make_page,
     rows = page.locator("#bursts .burst-open")
     rows.first.wait_for()
     assert rows.count() == len(infos)
-    info = infos[-1]
+    info = next((b for b in infos if b["saturated_samples"]), infos[-1])  # a shock at the rail, where there is one
     row = page.locator(f'#bursts .burst-open[data-burst="{info["burst_index"]}"]')
     # the row places the trigger on the recording's time axis: its 5 Hz record plus the offset
     t_trigger = (info["trigger_tick"] - rec["start_tick"]) / rec["rate_hz"] + info["trigger_offset_ms"] / 1000
@@ -139,6 +139,7 @@ def test_the_burst_chart_shows_the_bursts_samples_in_g_and_mps2(site, make_page,
     )
     if samples["peak_is_lower_bound"]:
         assert "(saturated)" in view.locator(".burst-figures").inner_text()
+        assert row.locator(".badge.sat").count() == 1
     page.screenshot(path=str(output_dir / "review-02-burst-g-1280x800.png"), full_page=True)
     # m/s^2: the same samples times g0
     view.locator("input[value=mps2]").check()
