@@ -38,6 +38,9 @@ function timeTicks(_u, vals, _axis, _space, step) {
   return vals.map((v) => (v == null ? "" : clock(v, step < 1)));
 }
 
+const MARK_PX = 17; // an event flag's width and a little: closer flags go into the next lane down
+const MAX_MARK_LANES = 3;
+
 /** Time charts that move together: one hover cursor, one zoom, one playhead. */
 export class TimeGroup {
   /** @param {{onHoverTime?: (t: number | null) => void, onPick?: (t: number) => void, onZoom?: (min: number, max: number) => void}} [listeners] */
@@ -129,13 +132,21 @@ export class TimeGroup {
         .join("");
     }
     const { min, max } = u.scales.x;
-    [...host.children].forEach((node, i) => {
-      const el = /** @type {HTMLElement} */ (node);
+    const laneEnds = []; // the x of the last flag in each lane: flags closer than MARK_PX stack down
+    const order = this.marks.map((m, i) => i).sort((a, b) => this.marks[a].t_s - this.marks[b].t_s);
+    for (const i of order) {
+      const el = /** @type {HTMLElement} */ (host.children[i]);
       const t = this.marks[i].t_s;
       const inside = t >= min && t <= max;
       el.style.display = inside ? "block" : "none";
-      if (inside) el.style.left = `${u.valToPos(t, "x")}px`;
-    });
+      if (!inside) continue;
+      const x = u.valToPos(t, "x");
+      let lane = laneEnds.findIndex((end) => x - end >= MARK_PX);
+      if (lane < 0) lane = laneEnds.length < MAX_MARK_LANES ? laneEnds.length : MAX_MARK_LANES - 1;
+      laneEnds[lane] = x;
+      el.style.left = `${x}px`;
+      el.style.setProperty("--lane", String(lane));
+    }
   }
 
   /** Hook for a chart's setCursor: report the hovered time (only from the chart under the mouse). */

@@ -141,6 +141,21 @@ def test_the_burst_chart_shows_the_bursts_samples_in_g_and_mps2(site, make_page,
         assert "(saturated)" in view.locator(".burst-figures").inner_text()
         assert row.locator(".badge.sat").count() == 1
     page.screenshot(path=str(output_dir / "review-02-burst-g-1280x800.png"), full_page=True)
+    # events close together (two shocks in one second here) keep their flags apart, each hoverable
+    page.wait_for_function("document.querySelector('#events').dataset.count !== undefined")
+    flags = [
+        page.locator("#fig7 .event-mark .flag").nth(i).bounding_box()
+        for i in range(page.locator("#fig7 .event-mark .flag").count())
+    ]
+    for i, a in enumerate(flags):
+        for b in flags[i + 1 :]:
+            apart = (
+                a["x"] + a["width"] <= b["x"]
+                or b["x"] + b["width"] <= a["x"]
+                or a["y"] + a["height"] <= b["y"]
+                or b["y"] + b["height"] <= a["y"]
+            )
+            assert apart, (a, b)
     # m/s^2: the same samples times g0
     view.locator("input[value=mps2]").check()
     page.wait_for_function("document.querySelector('#bursts .burst-host').dataset.unit === 'mps2'")
