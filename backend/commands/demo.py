@@ -20,6 +20,9 @@ SCENARIO_ORDER = ("calibration-cube", "car-figure8", "aircraft", "storage-box")
 # (simulator.DEFAULT_BOARD_SERIAL) would otherwise merge a user's first simulated upload into it.
 LIVE_BOARD_SERIAL = 4200
 WITH_PITOT = {"aircraft"}  # the scenarios whose board has a pitot tube (measures airspeed)
+# the event profile (transport.profiles) of a scenario's board; the others keep the default
+# (standard): the storage box carries instruments, so its drop and tilt fail their limits
+PROFILES = {"storage-box": "fragile"}
 
 
 def fresh_dir(path: Path, fail, exit_bad: int) -> Path:
@@ -106,39 +109,59 @@ def wait_for_workers(application, actor, timeout_s: float = 300.0) -> str:
     return f"no fusion worker ready after {timeout_s:.0f} s; queueing the dumps anyway"
 
 
+def ingest_scenario(application, actor, name: str, index: int, duration_scale: float, before_upload=None):
+    """One scenario's board, calibrated, named and given its event profile, and its simulated
+    flash dump (format 2, with event bursts) through the upload path: (the upload's result, the
+    simulation with its truth, what the calibration did)."""
+    from backend.usecases.boards import edit_board
+    from backend.usecases.dumps import accept_bytes
+    from simulator import simulate
+
+    serial = 4100 + index
+    calibrated = calibrate_board(application, actor, serial, seed=index)
+    edit_board(
+        application,
+        actor,
+        serial,
+        name=BOARD_NAMES.get(name, name),
+        notes=f"demo: simulated {name}",
+        measures_airspeed=name in WITH_PITOT,
+        transport_profile=PROFILES.get(name),
+        create=True,
+    )
+    sim = simulate(name, seed=index, board_serial=serial, duration_scale=duration_scale)
+    if before_upload is not None:
+        before_upload()
+    res = accept_bytes(application, actor, sim.image(), filename=f"{name}.bin", source="upload")
+    return res, sim, calibrated
+
+
 def ingest_scenarios(application, duration_scale: float, log) -> None:
     """Calibrate each scenario's board, then simulate its flash dump and ingest it through the
     upload path."""
     from backend.permissions import Actor
-    from backend.usecases.boards import edit_board
-    from backend.usecases.dumps import accept_bytes
-    from simulator import SCENARIOS, simulate
+    from simulator import SCENARIOS
 
     actor = Actor.system("demo")
     # the demo's fleet: one board per story; the stress scenarios (which exist to break the filter)
     # and the event-scoring trips (transport-events*) are for benchmarks and `mrec simulate`
     names = [n for n in SCENARIO_ORDER if n in SCENARIOS]
-    waited = False
+    waited = []
+
+    def wait_once():  # queue nothing before a worker is ready: its first job would wait for it to compile
+        if not waited:
+            waited.append(True)
+            log(f"mrec demo: {wait_for_workers(application, actor)}")
+
     for i, name in enumerate(names):
         t0 = time.monotonic()
-        serial = 4100 + i
-        calibrated = calibrate_board(application, actor, serial, seed=i)
-        edit_board(
-            application,
-            actor,
-            serial,
-            name=BOARD_NAMES.get(name, name),
-            notes=f"demo: simulated {name}",
-            measures_airspeed=name in WITH_PITOT,
-            create=True,
-        )
-        image = simulate(name, seed=i, board_serial=serial, duration_scale=duration_scale).image()
-        if not waited:  # queue nothing before a worker is ready: its first job would wait for it to compile
-            waited = True
-            log(f"mrec demo: {wait_for_workers(application, actor)}")
-        res = accept_bytes(application, actor, image, filename=f"{name}.bin", source="upload")
+        res, sim, calibrated = ingest_scenario(application, actor, name, i, duration_scale, wait_once)
         what = f"dump {res.dump['id']}, job {res.job['id']}" if res.dump else res.error["message"]
-        log(f"mrec demo: {name}: board {serial} {calibrated}; simulated in {time.monotonic() - t0:.1f} s, {what}")
+        bursts = sum(len(s.bursts) for s in sim.segments)
+        log(
+            f"mrec demo: {name}: board {sim.board_serial} {calibrated}; simulated in {time.monotonic() - t0:.1f} s "
+            f"(format {sim.format_version}, {bursts} event burst(s)), {what}"
+        )
 
 
 def register(app: typer.Typer) -> None:

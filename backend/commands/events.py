@@ -14,6 +14,7 @@ import numpy as np
 import typer
 
 from backend import exits
+from backend.cli_options import DataDir
 from backend.command_inputs import read_calibration, read_dump
 from backend.times import ms_to_iso
 from fusion.csv_io import CsvInputError, read_samples_csv
@@ -64,7 +65,9 @@ def _figure(e: dict) -> str:
     return e.get("label") or ""
 
 
-def render_text(report: TripReport, ev: Evaluation) -> str:
+def render_text(report: TripReport, ev: Evaluation, stored: dict[tuple[str, int], dict] | None = None) -> str:
+    """The trip as text; `stored`: the store's event rows by (kind, index), so each event line
+    shows its id and review."""
     lines = []
     start = ms_to_iso(report.start_utc_ms)
     lines.append(
@@ -98,7 +101,12 @@ def render_text(report: TripReport, ev: Evaluation) -> str:
     lines.append(f"events ({len(events)}):")
     for e in events:
         a = e["assessment"]
-        lines.append(f"  {_clock(e['t_s'])}  {e['kind']:<13} {a['severity']:<6} {a['verdict']:<12} {_figure(e)}")
+        row = (stored or {}).get((e["kind"], a["index"]))
+        mark = "" if row is None else f"#{row['id']:<5} " + ("reviewed " if row["reviewed"] else "")
+        note = f"  note: {row['review_note']}" if row and row["review_note"] else ""
+        lines.append(
+            f"  {_clock(e['t_s'])}  {mark}{e['kind']:<13} {a['severity']:<6} {a['verdict']:<12} {_figure(e)}{note}"
+        )
     for x in ev.excursions:
         lines.append(
             f"  {_clock(x.start_s)}  {x.kind:<13} high   fail         {x.extreme:.0f} {x.unit} beyond "
@@ -133,10 +141,51 @@ def _from_csv(path: Path, acc_range_g: float | None, config: DetectionConfig) ->
     return detect([segment_from_samples(samples, fused, acc_range_g=acc_range_g)], config)
 
 
+def _stored(ctx: typer.Context, dump_id: int, data_dir: Path | None, profile: str | None, as_json: bool) -> None:
+    """A dump's trip as the store keeps it (detected by the worker after fusion)."""
+    from backend.cli_options import open_application, settings_from
+    from backend.permissions import Actor
+    from backend.usecases import trips
+
+    settings = settings_from(data_dir)
+    application = open_application(settings, ctx)
+    from backend.errors import NotFound
+
+    try:
+        with exits.refusals():
+            try:
+                view = trips.dump_trip(application, Actor.cli(), dump_id, _profile(profile) if profile else None)
+            except NotFound as exc:
+                raise NotFound(f"{exc.message} in {settings.data_dir}") from None
+    finally:
+        application.close()
+    if as_json:
+        events = [{k: v for k, v in e.items() if k != "detail"} | {"figures": e["detail"]} for e in view.events]
+        doc = {
+            "dump_id": dump_id,
+            "report": view.report.as_dict(),
+            "evaluation": view.evaluation.as_dict(),
+            "events": events,
+        }
+        typer.echo(json.dumps(doc, indent=1, allow_nan=False))
+        return
+    typer.echo(f"dump {dump_id} (board {view.dump['board_serial']}), detected {view.trip['detected_at']}")
+    typer.echo(render_text(view.report, view.evaluation, {(e["kind"], e["kind_index"]): e for e in view.events}))
+
+
 def events_command(
+    ctx: typer.Context,
     dump: Path | None = typer.Argument(None, help="flash image (as downloaded or uploaded)"),
     csv_in: Path | None = typer.Option(None, "--csv", help="samples in SI units at any rate (columns: docs/fusion.md)"),
-    profile: str = typer.Option("standard", "--profile", help="fragile, standard, robust, or a profile JSON file"),
+    dump_id: int | None = typer.Option(
+        None, "--dump-id", help="a stored dump's trip, as the worker detected it (see --data-dir)", min=1
+    ),
+    data_dir: Path | None = DataDir,
+    profile: str | None = typer.Option(
+        None,
+        "--profile",
+        help="fragile, standard, robust, or a profile JSON file (default: standard; --dump-id: the board's)",
+    ),
     as_json: bool = typer.Option(False, "--json", help="the whole report and its evaluation as JSON"),
     calibration: Path | None = typer.Option(None, "--calibration", help="board calibration JSON (dumps only)"),
     acc_range_g: float | None = typer.Option(
@@ -150,8 +199,17 @@ def events_command(
     ),
 ) -> None:
     """Legs, stops, shocks, drops, tilts and data issues of a trip, judged by an event profile."""
-    if (dump is None) == (csv_in is None):
-        raise exits.fail("give either a DUMP file or --csv SAMPLES.csv", exits.EXIT_USAGE)
+    if sum(x is not None for x in (dump, csv_in, dump_id)) != 1:
+        raise exits.fail("give one of a DUMP file, --csv SAMPLES.csv or --dump-id ID", exits.EXIT_USAGE)
+    if dump_id is not None:
+        if calibration is not None or acc_range_g is not None:
+            raise exits.fail(
+                "--dump-id reads the stored trip: --calibration and --acc-range-g do not apply", exits.EXIT_USAGE
+            )
+        _stored(ctx, dump_id, data_dir, profile, as_json)
+        return
+    if data_dir is not None:
+        raise exits.fail("--data-dir applies to --dump-id; a DUMP file or a CSV is read as it is", exits.EXIT_USAGE)
     if dump is not None and acc_range_g is not None:
         raise exits.fail("--acc-range-g applies to CSV samples; a dump's board says its own range", exits.EXIT_USAGE)
     if csv_in is not None and calibration is not None:
@@ -161,7 +219,7 @@ def events_command(
         raise exits.fail(f"{src}: no such file", exits.EXIT_NOT_FOUND)
     if src.is_dir():
         raise exits.fail(f"{src}: is a directory", exits.EXIT_BAD_INPUT)
-    prof = _profile(profile)
+    prof = _profile(profile or "standard")
     config = DetectionConfig(place_names=place_names)
     report = _from_dump(dump, calibration, config) if dump is not None else _from_csv(csv_in, acc_range_g, config)
     ev = evaluate(report, prof)

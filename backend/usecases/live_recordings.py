@@ -4,10 +4,15 @@ The live recorder (backend/live/recorder.py) calls these from its own thread."""
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Mapping
 
+from backend.errors import storage_full
 from backend.permissions import Actor, Resource
+from backend.usecases import trips
 from backend.usecases.context import App
+
+log = logging.getLogger("mrec.live")
 
 
 def begin_live_recording(
@@ -39,5 +44,14 @@ def store_live_damage(app: App, actor: Actor, recording_id: int, damage: dict) -
 
 
 def finish_live_recording(app: App, actor: Actor, recording_id: int, damage: dict) -> dict:
+    """Close the recording with its damage report, then detect its events (its own one-segment
+    trip, usecases/trips.py). A detection that fails is logged; the recording is kept as it is."""
     app.permissions.require(actor, "recording.record", Resource("recording", recording_id))
-    return app.store.recordings.finish_live(recording_id, damage)
+    rec = app.store.recordings.finish_live(recording_id, damage)
+    try:
+        trips.detect_live_trip(app, actor, recording_id)
+    except Exception as exc:  # the recording is kept whatever the detector makes of it
+        if storage_full(exc):
+            raise
+        log.warning("live recording %s: no events detected: %s", recording_id, exc)
+    return rec

@@ -247,11 +247,14 @@ class TripView:
     events: list[dict]  # the stored rows, each with its assessment for this profile ("assessment")
 
 
-def _profile(name: str | None):
-    from transport import ProfileError, get_profile
+def _profile(name):
+    """A profile by name (or a transport.Profile as it is); None: the board's."""
+    from transport import Profile, ProfileError, get_profile
 
+    if name is None or isinstance(name, Profile):
+        return name
     try:
-        return None if name is None else get_profile(name)
+        return get_profile(name)
     except ProfileError as exc:
         raise Invalid(str(exc), code="unknown_profile") from None
 
@@ -269,8 +272,9 @@ def _stored_trip(app: App, dump: dict) -> dict:
     return trip
 
 
-def dump_trip(app: App, actor: Actor, dump_id: int, profile: str | None = None) -> TripView:
-    """The dump's stored trip, its events evaluated for `profile` (default: the board's)."""
+def dump_trip(app: App, actor: Actor, dump_id: int, profile=None) -> TripView:
+    """The dump's stored trip, its events evaluated for `profile` (a name or a
+    transport.Profile; default: the board's)."""
     from transport import TripReport, evaluate
 
     app.permissions.require(actor, "dump.read", Resource("dump", dump_id))

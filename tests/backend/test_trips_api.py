@@ -1,0 +1,264 @@
+"""The trip and its events, stored after fusion and served, against a real server and a real
+SQLite file: the demo's storage-box dump (its ingest path: calibrated board, fragile profile,
+format-2 dump with event bursts) fused by the worker's code, its events checked against the
+simulator's truth; reviews kept across a reprocess; CSV and GeoJSON read back; the board's and
+the dump's counts; refusals."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+
+import httpx
+import pytest
+from backend_testkit import make_dump, process_queue, upload
+from server_testkit import ServerThread
+
+from backend.application import Application
+from backend.commands.demo import ingest_scenario
+from backend.event_exports import HEADER
+from backend.permissions import Actor
+from backend.settings import load_settings
+
+DURATION_SCALE = 0.05  # the demo's shortest storage-box trip: 11 segments, the same events
+TIME_TOLERANCE_S = 0.5  # issue 14 section 4: event time within 0.5 s at 5 Hz
+
+
+@pytest.fixture(scope="module")
+def trip_server(tmp_path_factory):
+    """A data dir holding the demo's storage-box dump, fused and its trip detected."""
+    data_dir = tmp_path_factory.mktemp("trips") / "data"
+    data_dir.mkdir()
+    settings = load_settings(data_dir, lease_s=30.0)
+    application = Application(settings)
+    try:
+        res, sim, _ = ingest_scenario(application, Actor.system("demo"), "storage-box", 3, DURATION_SCALE)
+    finally:
+        application.close()
+    assert process_queue(settings) >= 1
+    with ServerThread(settings) as srv, httpx.Client(base_url=srv.url, timeout=120) as client:
+        yield client, settings, res.dump["id"], sim
+
+
+def _truth(sim, kind: str) -> list[dict]:
+    return [e for e in sim.event_truth if e["kind"] == kind]
+
+
+def test_the_storage_box_dump_has_bursts_and_its_trip_the_true_events(trip_server):
+    client, _, dump_id, sim = trip_server
+    assert sim.format_version == 2 and sum(len(s.bursts) for s in sim.segments) >= 2
+    r = client.get(f"/api/dumps/{dump_id}/trip")
+    assert r.status_code == 200, r.text
+    trip = r.json()
+    assert trip["profile"]["name"] == "fragile"  # the demo's storage box carries instruments
+    recs = {x["id"]: x for x in client.get("/api/recordings", params={"dump": dump_id}).json()}
+    assert len(trip["segments"]) == len(recs) == len(sim.segments)
+    assert {s["recording_id"] for s in trip["segments"]} == set(recs)
+    starts = [s["start_s"] for s in trip["segments"]]
+    assert starts == sorted(starts) and len(trip["idle"]) == len(starts) - 1
+    for seg in trip["segments"]:
+        assert seg["start_utc_ms"] is not None and seg["start_utc"].endswith("Z")
+    assert {leg["mode"] for leg in trip["legs"]} >= {"rest", "road"}
+    assert trip["stops"] and all(s["duration_s"] >= 60 for s in trip["stops"])
+
+    events = trip["events"]
+    by_kind = {k: [e for e in events if e["kind"] == k] for k in ("shock", "drop", "tilt")}
+    (drop_truth,) = _truth(sim, "drop")
+    drops = [e for e in by_kind["drop"] if abs(e["t_s"] - drop_truth["t_s"]) <= TIME_TOLERANCE_S]
+    assert len(drops) == 1, by_kind["drop"]
+    drop = drops[0]
+    assert drop["source"] == "burst" and drop["quality"] == "measured" and not drop["indicative"]
+    assert drop["height_m"] == pytest.approx(drop_truth["height_m"], rel=0.10)  # from the burst's free fall
+    assert drop["struck_face"] == "bottom (-Z)" and drop_truth["face"] == "-Z"
+    assert drop["severity"] == "high" and drop["verdict"] == "fail"  # 1 m against fragile's 0.3 m
+    assert drop["before"]["side_up"] == "top (+Z)" and drop["place"]["name"]
+
+    (knock,) = _truth(sim, "knock")
+    shocks = [e for e in by_kind["shock"] if abs(e["t_s"] - knock["t_s"]) <= TIME_TOLERANCE_S]
+    assert len(shocks) == 1, by_kind["shock"]
+    shock = shocks[0]  # 4.6 g on the standard board's +-1.7 g part: a lower bound, never a peak
+    assert shock["quality"] == "saturated" and shock["saturated"] and shock["label"].startswith(">= 1.7 g")
+    assert shock["verdict"] == "undetermined"
+
+    (tilt_truth,) = _truth(sim, "tilt")
+    tilts = [e for e in by_kind["tilt"] if abs(e["t_s"] - tilt_truth["t_s"]) <= 2.0]
+    assert len(tilts) == 1, by_kind["tilt"]
+    assert tilts[0]["max_tilt_deg"] == pytest.approx(tilt_truth["tilt_deg"], abs=2.0)
+
+    for e in events:  # each event on its recording's own time axis, inside that recording
+        rec = recs[e["recording_id"]]
+        assert -1.0 <= e["t_recording_s"] <= rec["duration_s"] + 1.0, (e, rec["duration_s"])
+        assert e["utc_ms"] is not None and e["utc"].endswith("Z")
+        assert e["review"] == {"reviewed": False, "note": "", "reviewed_by": None, "reviewed_at": None}
+    track = trip["track"]
+    assert 100 <= track["n"] <= 2000 and len(track["lat_deg"]) == len(track["leg"]) == track["n"]
+    assert set(track["segment_index"]) <= {s["segment_index"] for s in trip["segments"]}
+    assert all(0 <= leg < len(trip["legs"]) for leg in track["leg"])
+    assert trip["verdict"] == "fail" and trip["counts"]["high"] >= 2
+
+
+def test_another_profile_judges_the_same_events_without_detecting_again(trip_server):
+    client, _, dump_id, _ = trip_server
+    fragile = client.get(f"/api/dumps/{dump_id}/trip").json()
+    robust = client.get(f"/api/dumps/{dump_id}/trip", params={"profile": "robust"}).json()
+    assert robust["profile"]["name"] == "robust" and robust["detected_at"] == fragile["detected_at"]
+    assert [e["id"] for e in robust["events"]] == [e["id"] for e in fragile["events"]]
+    drop = next(e for e in robust["events"] if e["kind"] == "drop" and e["source"] == "burst")
+    assert drop["verdict"] == ("fail" if drop["height_m"] >= 1.0 else "pass")  # robust's limit: 1.0 m, measured
+    assert client.get(f"/api/dumps/{dump_id}/trip", params={"profile": "nope"}).status_code == 422
+    names = [p["name"] for p in client.get("/api/profiles").json()]
+    assert names[0] == "standard" and set(names) == {"fragile", "standard", "robust"}
+
+
+def test_events_per_dump_and_per_recording_filtered(trip_server):
+    client, _, dump_id, _ = trip_server
+    every = client.get(f"/api/dumps/{dump_id}/events").json()
+    assert [e["t_s"] for e in every] == sorted(e["t_s"] for e in every)
+    drops = client.get(f"/api/dumps/{dump_id}/events", params={"kind": "drop"}).json()
+    assert drops and {e["kind"] for e in drops} == {"drop"}
+    two = client.get(f"/api/dumps/{dump_id}/events", params=[("kind", "drop"), ("kind", "tilt")]).json()
+    assert {e["kind"] for e in two} <= {"drop", "tilt"} and len(two) == sum(e["kind"] != "shock" for e in every)
+    high = client.get(f"/api/dumps/{dump_id}/events", params={"severity": "high"}).json()
+    assert high and all(e["severity"] == "high" for e in high)
+    rec_id = drops[0]["recording_id"]
+    in_rec = client.get(f"/api/recordings/{rec_id}/events").json()
+    assert drops[0]["id"] in {e["id"] for e in in_rec} and all(e["recording_id"] == rec_id for e in in_rec)
+    assert client.get(f"/api/dumps/{dump_id}/events", params={"kind": "explosion"}).status_code == 422
+
+
+def test_counts_by_severity_on_the_board_and_the_dump(trip_server):
+    client, _, dump_id, sim = trip_server
+    trip = client.get(f"/api/dumps/{dump_id}/trip").json()
+    dump = client.get(f"/api/dumps/{dump_id}").json()
+    assert dump["event_counts"] == trip["counts"] and dump["trip_verdict"] == "fail"
+    assert dump["trip_profile"] == "fragile"
+    board = client.get(f"/api/boards/{sim.board_serial}").json()
+    assert board["event_counts"] == trip["counts"] and board["trips_failed"] == 1
+    assert board["transport_profile"] == "fragile" and board["transport_profile_set"]
+    listed = {d["id"]: d for d in client.get("/api/dumps").json()}
+    assert listed[dump_id]["event_counts"] == trip["counts"]
+
+
+def test_a_new_board_profile_regrades_the_stored_events(trip_server):
+    client, _, dump_id, sim = trip_server
+    serial = sim.board_serial
+    try:
+        r = client.patch(f"/api/boards/{serial}", json={"transport_profile": "robust"})
+        assert r.status_code == 200, r.text
+        robust = client.get(f"/api/dumps/{dump_id}/trip", params={"profile": "robust"}).json()["counts"]
+        assert r.json()["event_counts"] == robust
+        assert client.get(f"/api/dumps/{dump_id}").json()["event_counts"] == robust
+        assert client.patch(f"/api/boards/{serial}", json={"transport_profile": "gentle"}).status_code == 422
+        cleared = client.patch(f"/api/boards/{serial}", json={"clear_transport_profile": True}).json()
+        assert cleared["transport_profile"] == "standard" and not cleared["transport_profile_set"]
+    finally:
+        client.patch(f"/api/boards/{serial}", json={"transport_profile": "fragile"})
+
+
+def test_a_review_is_stored_with_who_and_when_and_kept_across_a_reprocess(trip_server):
+    client, settings, dump_id, _ = trip_server
+    before = client.get(f"/api/dumps/{dump_id}/events").json()
+    drop = next(e for e in before if e["kind"] == "drop")
+    r = client.put(f"/api/events/{drop['id']}/review", json={"reviewed": True, "note": "box opened: contents fine"})
+    assert r.status_code == 200, r.text
+    review = r.json()["review"]
+    assert review["reviewed"] and review["note"] == "box opened: contents fine"
+    assert review["reviewed_by"] == "anonymous" and review["reviewed_at"].endswith("Z")
+    unreviewed = client.get(f"/api/dumps/{dump_id}/events", params={"reviewed": "false"}).json()
+    assert drop["id"] not in {e["id"] for e in unreviewed}
+    assert client.get(f"/api/dumps/{dump_id}").json()["events_unreviewed"] == len(unreviewed)
+
+    assert client.post(f"/api/dumps/{dump_id}/reprocess").status_code == 202
+    assert process_queue(settings) == 1
+    after = client.get(f"/api/dumps/{dump_id}/events").json()
+    assert {(e["id"], e["kind"]) for e in after} == {(e["id"], e["kind"]) for e in before}
+    kept = next(e for e in after if e["id"] == drop["id"])
+    assert kept["review"] == review and kept["t_s"] == pytest.approx(drop["t_s"], abs=TIME_TOLERANCE_S)
+    assert client.get(f"/api/events/{drop['id']}").json()["review"] == review
+
+
+def test_csv_and_geojson_read_back(trip_server):
+    client, _, dump_id, _ = trip_server
+    events = client.get(f"/api/dumps/{dump_id}/events").json()
+    tilt = next(e for e in events if e["kind"] == "tilt")
+    note = 'leaned on a pallet, "no damage",\nchecked twice'
+    client.put(f"/api/events/{tilt['id']}/review", json={"reviewed": True, "note": note})
+
+    r = client.get(f"/api/dumps/{dump_id}/events.csv")
+    assert r.status_code == 200 and r.headers["content-type"].startswith("text/csv")
+    assert f'filename="dump-{dump_id}-events.csv"' in r.headers["content-disposition"]
+    rows = list(csv.DictReader(io.StringIO(r.text)))
+    assert list(rows[0]) == HEADER and len(rows) == len(events)
+    by_id = {int(row["event_id"]): row for row in rows}
+    for e in events:
+        row = by_id[e["id"]]
+        assert row["utc_ms"] == str(e["utc_ms"])  # exact integer milliseconds
+        assert float(row["t_trip_s"]) == e["t_s"] and row["kind"] == e["kind"]
+    assert by_id[tilt["id"]]["review_note"] == note and by_id[tilt["id"]]["reviewed"] == "true"
+    drop = next(e for e in events if e["kind"] == "drop")
+    assert float(by_id[drop["id"]]["height_m"]) == drop["height_m"]
+
+    g = client.get(f"/api/dumps/{dump_id}/events.geojson")
+    assert g.headers["content-type"].startswith("application/geo+json")
+    assert f'filename="dump-{dump_id}-events.geojson"' in g.headers["content-disposition"]
+    doc = json.loads(g.text)
+    assert doc["type"] == "FeatureCollection" and len(doc["features"]) == len(events)
+    feat = next(f for f in doc["features"] if f["id"] == tilt["id"])
+    assert feat["geometry"]["type"] == "Point"
+    assert feat["geometry"]["coordinates"] == [tilt["place"]["lon_deg"], tilt["place"]["lat_deg"]]
+    assert feat["properties"]["review_note"] == note and feat["properties"]["utc_ms"] == tilt["utc_ms"]
+
+
+def test_refusals(trip_server):
+    client, _, dump_id, _ = trip_server
+    event_id = client.get(f"/api/dumps/{dump_id}/events").json()[0]["id"]
+    too_long = client.put(f"/api/events/{event_id}/review", json={"reviewed": True, "note": "x" * 4001})
+    assert too_long.status_code == 422 and too_long.json()["error"]["code"] == "invalid_request"
+    assert client.put(f"/api/events/{event_id}/review", json={"reviewed": "maybe"}).status_code == 422
+    assert client.put(f"/api/events/{event_id}/review", json={"note": "no mark"}).status_code == 422
+    assert client.get(f"/api/events/{event_id}").json()["review"]["note"] != "x" * 4001  # nothing stored
+    for path in (
+        f"/api/dumps/{dump_id + 999}/trip",
+        f"/api/dumps/{dump_id + 999}/events",
+        f"/api/dumps/{dump_id + 999}/events.csv",
+        f"/api/dumps/{dump_id + 999}/events.geojson",
+        "/api/recordings/999999/events",
+        "/api/events/999999",
+    ):
+        r = client.get(path)
+        assert r.status_code == 404 and r.json()["error"]["code"] == "not_found", (path, r.text)
+    missing = client.put("/api/events/999999/review", json={"reviewed": True, "note": ""})
+    assert missing.status_code == 404
+
+
+def test_a_dump_not_yet_fused_has_no_trip_yet(trip_server):
+    client, settings, _, _ = trip_server
+    r = upload(client, make_dump(serial=3101, segments=(300,)), "short.bin")
+    dump_id = r.json()["dump"]["id"]
+    pending = client.get(f"/api/dumps/{dump_id}/trip")
+    assert pending.status_code == 409 and pending.json()["error"]["code"] == "trip_not_ready"
+    assert client.get(f"/api/dumps/{dump_id}").json()["trip_verdict"] is None
+    process_queue(settings)
+    trip = client.get(f"/api/dumps/{dump_id}/trip")
+    assert trip.status_code == 200, trip.text
+    assert len(trip.json()["segments"]) == 1
+
+
+def test_the_trip_endpoints_are_in_the_schema(trip_server):
+    client, *_ = trip_server
+    schema = client.get("/openapi.json").json()
+    paths = schema["paths"]
+    for path in (
+        "/api/dumps/{dump_id}/trip",
+        "/api/dumps/{dump_id}/events",
+        "/api/dumps/{dump_id}/events.csv",
+        "/api/dumps/{dump_id}/events.geojson",
+        "/api/recordings/{recording_id}/events",
+        "/api/events/{event_id}/review",
+        "/api/profiles",
+    ):
+        assert path in paths, path
+    assert "409" in paths["/api/dumps/{dump_id}/trip"]["get"]["responses"]
+    note = schema["components"]["schemas"]["ReviewIn"]["properties"]["note"]
+    assert note["maxLength"] == 4000
