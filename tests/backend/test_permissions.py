@@ -111,6 +111,7 @@ def test_the_cli_refuses_with_exit_7(tmp_path, data_dir):
         ["ingest", str(dump), "--data-dir", str(data_dir)],
         ["export", "1", "--data-dir", str(data_dir)],
         ["worker", "--once", "--data-dir", str(data_dir)],
+        ["events", "--dump-id", "1", "--data-dir", str(data_dir)],
     ):
         r = runner.invoke(cli_app, args, obj={"policy": deny_all})
         assert r.exit_code == EXIT_DENIED, (args, r.output)

@@ -262,3 +262,68 @@ def test_the_trip_endpoints_are_in_the_schema(trip_server):
     assert "409" in paths["/api/dumps/{dump_id}/trip"]["get"]["responses"]
     note = schema["components"]["schemas"]["ReviewIn"]["properties"]["note"]
     assert note["maxLength"] == 4000
+
+
+def test_a_finished_live_recording_gets_its_events(trip_server):
+    """A live session is its own one-segment trip: replayed here from the stored samples of the
+    dump's segment that holds the tilt, through the live recorder's use cases. (The fused series
+    keeps no record flags, so a drop whose impact only the ACC_SATURATED flag shows is not
+    found from a live session's records; the tilt, from the attitude, is.)"""
+    from backend.usecases import live_recordings, recordings
+    from fusion.columns import FUSED_COLUMNS
+
+    client, settings, dump_id, sim = trip_server
+    tilt = next(e for e in client.get(f"/api/dumps/{dump_id}/events").json() if e["kind"] == "tilt")
+    application = Application(settings)
+    actor = Actor.system("live")
+    try:
+        data, *_ = recordings.read_series(application, actor, tilt["recording_id"])
+        rec = client.get(f"/api/recordings/{tilt['recording_id']}").json()
+        live_id = live_recordings.begin_live_recording(
+            application, actor, board_serial=sim.board_serial, rate_hz=rec["rate_hz"], start_tick=0, start_utc_ms=None
+        )
+        half = len(data["t_s"]) // 2
+        for part in (slice(0, half), slice(half, None)):  # two flushes, as the recorder writes them
+            live_recordings.append_live_samples(
+                application, actor, live_id, {k: v[part] for k, v in data.items() if k in FUSED_COLUMNS}
+            )
+        live_recordings.finish_live_recording(application, actor, live_id, {"gaps": []})
+    finally:
+        application.close()
+    events = client.get(f"/api/recordings/{live_id}/events").json()
+    tilts = [e for e in events if e["kind"] == "tilt"]
+    assert len(tilts) == 1, events
+    live_tilt = tilts[0]
+    assert live_tilt["dump_id"] is None and live_tilt["recording_id"] == live_id
+    assert live_tilt["t_recording_s"] == pytest.approx(tilt["t_recording_s"], abs=TIME_TOLERANCE_S)
+    assert live_tilt["max_tilt_deg"] == pytest.approx(tilt["max_tilt_deg"], abs=0.5)
+    board = client.get(f"/api/boards/{sim.board_serial}").json()
+    assert board["event_counts"]["high"] + board["event_counts"]["medium"] + board["event_counts"]["low"] > sum(
+        client.get(f"/api/dumps/{dump_id}").json()["event_counts"][k] for k in ("high", "medium", "low")
+    )
+
+
+def test_mrec_events_reads_the_stored_trip(trip_server):
+    from typer.testing import CliRunner
+
+    from backend.cli import app as cli_app
+
+    client, settings, dump_id, _ = trip_server
+    events = client.get(f"/api/dumps/{dump_id}/events").json()
+    runner = CliRunner()
+    r = runner.invoke(cli_app, ["events", "--dump-id", str(dump_id), "--data-dir", str(settings.data_dir)])
+    assert r.exit_code == 0, r.output
+    assert "profile fragile: FAIL" in r.output
+    for e in events:
+        assert f"#{e['id']}" in r.output
+    r = runner.invoke(
+        cli_app,
+        ["events", "--dump-id", str(dump_id), "--data-dir", str(settings.data_dir), "--json", "--profile", "robust"],
+    )
+    doc = json.loads(r.output)
+    assert doc["evaluation"]["profile"]["name"] == "robust"
+    assert [e["id"] for e in doc["events"]] == [e["id"] for e in events]
+    missing = runner.invoke(cli_app, ["events", "--dump-id", "999", "--data-dir", str(settings.data_dir)])
+    assert missing.exit_code == 4 and "no dump 999" in missing.output
+    both = runner.invoke(cli_app, ["events", "dump.bin", "--dump-id", "1", "--data-dir", str(settings.data_dir)])
+    assert both.exit_code == 2
