@@ -174,8 +174,10 @@ def score_trip(rep, tr, tally: Tally) -> dict:
     return out
 
 
-def run_trip(name: str, seed: int, scale: float = 1.0):
-    sim = simulator.simulate(name, seed=seed, duration_scale=scale)
+def run_trip(name: str, seed: int, scale: float = 1.0, format_version: int | None = None):
+    """One simulated dump (format 2 by default: with the event bursts its board recorded; 1: the
+    5 Hz records only), fused per segment, detected once."""
+    sim = simulator.simulate(name, seed=seed, duration_scale=scale, format_version=format_version)
     tr = truth_for(sim, scale)
     fused = [fuse_segment(s) for s in sim.segments]
     segs = segments_from_dump(sim.segments, fused)
@@ -392,6 +394,13 @@ def main() -> None:
     ap.add_argument("--tune", action="store_true", help="the tuning seeds instead of the held-out ones")
     ap.add_argument("--json", type=Path, help="write the figures here too")
     ap.add_argument(
+        "--format-version",
+        type=int,
+        choices=(1, 2),
+        default=None,
+        help="the simulated dumps' flash format: 2 (default) with event bursts, 1 the 5 Hz records only",
+    )
+    ap.add_argument(
         "--parts",
         default="trips,high-rate,broad,speed",
         help="comma-separated subset of: trips, high-rate, broad, speed",
@@ -404,7 +413,7 @@ def main() -> None:
     per_trip = []
     false_events, transport_s = 0, 0.0
     for name, seed in trips if "trips" in parts else []:
-        sim, tr, segs, rep, (wall, cpu) = run_trip(name, seed)
+        sim, tr, segs, rep, (wall, cpu) = run_trip(name, seed, format_version=args.format_version)
         own = score_trip(rep, tr, tally)
         false_events += own["false_in_transport"]
         transport_s += own["transport_s"]
@@ -428,6 +437,7 @@ def main() -> None:
             "load_avg": os.getloadavg(),
         },
         "date": time.strftime("%Y-%m-%d"),
+        "format_version": args.format_version or 2,
         "trips": per_trip,
         "summary": summary(tally),
         "false_events_per_10h_transport": false_events / max(transport_s / 36000.0, 1e-9),

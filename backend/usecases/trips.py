@@ -10,6 +10,7 @@ event profile (or one named in the request), which is a few microseconds per eve
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass, field
@@ -25,7 +26,7 @@ DEFAULT_PROFILE = "standard"  # transport.profiles: packaged electronics and gen
 MATCH_TOLERANCE_S = 2.0  # a re-detected event within this of an old one of its kind is that event
 TRACK_POINTS_MAX = 2000  # the trip's map track, over all segments
 EVENT_KINDS = ("shock", "drop", "tilt")
-SEVERITIES = ("high", "medium", "low")
+log = logging.getLogger("mrec.trips")
 
 
 def board_profile(board: dict) -> str:
@@ -98,8 +99,9 @@ def detect_trip(segments, inputs: list[SegmentInput], place_names: bool = True) 
     try:
         report = detect(segments, DetectionConfig(place_names=place_names))
         track = _track(segments, report)
-    except (ValueError, ArithmeticError, IndexError) as exc:
-        return Detected(None, inputs, error=f"event detection failed: {exc}")
+    except Exception as exc:  # a detector's failure must not cost the dump its fused results
+        log.exception("event detection failed")
+        return Detected(None, inputs, error=f"event detection failed: {type(exc).__name__}: {exc}")
     return Detected(report, inputs, track, None, 1000.0 * (time.perf_counter() - t0))
 
 

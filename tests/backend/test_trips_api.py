@@ -327,3 +327,22 @@ def test_mrec_events_reads_the_stored_trip(trip_server):
     assert missing.exit_code == 4 and "no dump 999" in missing.output
     both = runner.invoke(cli_app, ["events", "dump.bin", "--dump-id", "1", "--data-dir", str(settings.data_dir)])
     assert both.exit_code == 2
+
+
+def test_a_detection_that_fails_keeps_the_fused_results_and_says_why(client, settings, monkeypatch):
+    import transport
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("detector out of order")
+
+    monkeypatch.setattr(transport, "detect", broken)
+    dump_id = upload(client, make_dump(serial=3102, segments=(300,)), "d.bin").json()["dump"]["id"]
+    assert process_queue(settings) == 1
+    dump = client.get(f"/api/dumps/{dump_id}").json()
+    assert dump["status"] == "ready" and len(dump["recording_ids"]) == 1  # the fusion's results are kept
+    assert "detector out of order" in dump["trip_error"] and dump["trip_verdict"] is None
+    r = client.get(f"/api/dumps/{dump_id}/trip")
+    assert r.status_code == 422 and r.json()["error"]["code"] == "no_trip_report"
+    assert "detector out of order" in r.json()["error"]["message"]
+    job = client.get(f"/api/dumps/{dump_id}/jobs").json()[0]
+    assert job["state"] == "done" and "detector out of order" in job["result"]["events_error"]
