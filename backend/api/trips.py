@@ -61,7 +61,13 @@ class StopOut(BaseModel):
     duration_s: float
     start_utc_ms: int | None
     end_utc_ms: int | None
-    place: PlaceOut | None = Field(description="the median fix inside the stop, with the nearest place name")
+    place: PlaceOut | None = Field(
+        description="the median fix inside the stop (or the fixes either side of an idle one), with the nearest place name"
+    )
+    n_fixes: int = Field(description="GPS fixes recorded inside the stop (0: it was spent idle)")
+    mean_lat_deg: float | None = Field(description="the mean of those fixes")
+    mean_lon_deg: float | None
+    spread_m: float | None = Field(description="RMS distance of the fixes from their mean, m")
     recorded_fraction: float | None
 
 
@@ -161,6 +167,12 @@ def _place(p) -> PlaceOut | None:
     return None if p is None else PlaceOut(**p.as_dict())
 
 
+def _fixes(stored_stops: list[dict], i: int) -> dict:
+    """The stop's fixes as the service stored them beside the report (none: a trip stored without)."""
+    none = {"n_fixes": 0, "mean_lat_deg": None, "mean_lon_deg": None, "spread_m": None}
+    return stored_stops[i].get("fixes") or none if i < len(stored_stops) else none
+
+
 def _nan(v):
     return None if v is None or v != v else v
 
@@ -193,7 +205,10 @@ def trip_model(view: trips.TripView) -> Trip:
             )
             for leg in r.legs
         ],
-        stops=[StopOut(**_period(s), place=_place(s.place)) for s in r.stops],
+        stops=[
+            StopOut(**_period(s), place=_place(s.place), **_fixes(row["report"]["stops"], i))
+            for i, s in enumerate(r.stops)
+        ],
         events=[event_model({**e, "dump_id": view.dump["id"]}) for e in view.events],
         issues=[
             DataIssueOut(

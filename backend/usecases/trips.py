@@ -53,18 +53,47 @@ class Detected:
     track: dict = field(default_factory=dict)
     error: str | None = None
     detect_ms: float = 0.0
+    stop_fixes: list[dict] = field(default_factory=list)  # per stop of the report
 
 
 def _finite(v) -> float | None:
     return None if v is None or not math.isfinite(float(v)) else float(v)
 
 
-def _track(segments, report) -> dict:
+EARTH_RADIUS_M = 6_371_008.8  # IUGG mean radius
+
+
+def _stop_fixes(trip, report) -> list[dict]:
+    """Per stop, the GPS fixes recorded inside it: their mean position and spread (RMS distance
+    from the mean, m; local equirectangular). A stop spent idle has none (n_fixes 0)."""
+    from transport.places import Positions
+
+    pos = Positions(trip)
+    out = []
+    for stop in report.stops:
+        i0, i1 = np.searchsorted(pos.t_s, [stop.start_s, stop.end_s])
+        lat, lon = pos.lat[i0:i1], pos.lon[i0:i1]
+        if lat.size == 0:
+            out.append({"n_fixes": 0, "mean_lat_deg": None, "mean_lon_deg": None, "spread_m": None})
+            continue
+        mlat, mlon = float(np.mean(lat)), float(np.mean(lon))
+        north = np.deg2rad(lat - mlat) * EARTH_RADIUS_M
+        east = np.deg2rad(lon - mlon) * EARTH_RADIUS_M * np.cos(np.deg2rad(mlat))
+        spread = float(np.sqrt(np.mean(north**2 + east**2)))
+        out.append(
+            {
+                "n_fixes": int(lat.size),
+                "mean_lat_deg": round(mlat, 7),
+                "mean_lon_deg": round(mlon, 7),
+                "spread_m": round(spread, 2),
+            }
+        )
+    return out
+
+
+def _track(trip, report) -> dict:
     """Every segment's positions on the trip clock, downsampled to TRACK_POINTS_MAX, with the
     leg each point belongs to (the index into the report's legs)."""
-    from transport.trip import build_trip
-
-    trip = build_trip(segments)
     parts = []
     for p in trip.segments:
         lat, lon = p.segment.col("lat_deg"), p.segment.col("lon_deg")
@@ -92,17 +121,19 @@ def detect_trip(segments, inputs: list[SegmentInput], place_names: bool = True) 
     """transport.detect over a dump's fused segments (`segments`: transport.TripSegment, in the
     order of `inputs`). A detection that fails leaves its error, never the fusion's results."""
     from transport import DetectionConfig, detect
+    from transport.trip import build_trip
 
     t0 = time.perf_counter()
     if not segments:
         return Detected(None, inputs, error="the dump has no sensor records: there is no trip")
     try:
         report = detect(segments, DetectionConfig(place_names=place_names))
-        track = _track(segments, report)
+        trip = build_trip(segments)
+        track, fixes = _track(trip, report), _stop_fixes(trip, report)
     except Exception as exc:  # a detector's failure must not cost the dump its fused results
         log.exception("event detection failed")
         return Detected(None, inputs, error=f"event detection failed: {type(exc).__name__}: {exc}")
-    return Detected(report, inputs, track, None, 1000.0 * (time.perf_counter() - t0))
+    return Detected(report, inputs, track, None, 1000.0 * (time.perf_counter() - t0), fixes)
 
 
 def _segment_rows(report, inputs: list[SegmentInput]) -> list[dict]:
@@ -183,10 +214,13 @@ def _write(detected: Detected, board_id: int, profile: str, calibration_id: int 
     report = detected.report
     evaluation = evaluate(report, profile)
     rows = _segment_rows(report, detected.inputs)
+    stored = report.as_dict()
+    for stop, fixes in zip(stored["stops"], detected.stop_fixes):
+        stop["fixes"] = fixes  # the service's addition; TripReport.from_dict passes over it
     return TripWrite(
         board_id=board_id,
         profile=profile,
-        report=report.as_dict(),
+        report=stored,
         segments=rows,
         track=detected.track,
         verdict=evaluation.verdict,

@@ -1865,8 +1865,25 @@ export interface components {
             start_utc_ms: number | null;
             /** End Utc Ms */
             end_utc_ms: number | null;
-            /** @description the median fix inside the stop, with the nearest place name */
+            /** @description the median fix inside the stop (or the fixes either side of an idle one), with the nearest place name */
             place: components["schemas"]["PlaceOut"] | null;
+            /**
+             * N Fixes
+             * @description GPS fixes recorded inside the stop (0: it was spent idle)
+             */
+            n_fixes: number;
+            /**
+             * Mean Lat Deg
+             * @description the mean of those fixes
+             */
+            mean_lat_deg: number | null;
+            /** Mean Lon Deg */
+            mean_lon_deg: number | null;
+            /**
+             * Spread M
+             * @description RMS distance of the fixes from their mean, m
+             */
+            spread_m: number | null;
             /** Recorded Fraction */
             recorded_fraction: number | null;
         };

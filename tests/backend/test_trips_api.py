@@ -61,6 +61,11 @@ def test_the_storage_box_dump_has_bursts_and_its_trip_the_true_events(trip_serve
         assert seg["start_utc_ms"] is not None and seg["start_utc"].endswith("Z")
     assert {leg["mode"] for leg in trip["legs"]} >= {"rest", "road"}
     assert trip["stops"] and all(s["duration_s"] >= 60 for s in trip["stops"])
+    seen = [s for s in trip["stops"] if s["n_fixes"]]
+    assert seen, trip["stops"]
+    for stop in seen:  # a box standing still: its fixes agree to the receiver's few metres
+        assert 0 <= stop["spread_m"] < 30 and stop["place"] is not None
+        assert abs(stop["mean_lat_deg"] - stop["place"]["lat_deg"]) < 3e-4
 
     events = trip["events"]
     by_kind = {k: [e for e in events if e["kind"] == k] for k in ("shock", "drop", "tilt")}
