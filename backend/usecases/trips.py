@@ -10,6 +10,7 @@ event profile (or one named in the request), which is a few microseconds per eve
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass, field
@@ -25,7 +26,7 @@ DEFAULT_PROFILE = "standard"  # transport.profiles: packaged electronics and gen
 MATCH_TOLERANCE_S = 2.0  # a re-detected event within this of an old one of its kind is that event
 TRACK_POINTS_MAX = 2000  # the trip's map track, over all segments
 EVENT_KINDS = ("shock", "drop", "tilt")
-SEVERITIES = ("high", "medium", "low")
+log = logging.getLogger("mrec.trips")
 
 
 def board_profile(board: dict) -> str:
@@ -52,18 +53,47 @@ class Detected:
     track: dict = field(default_factory=dict)
     error: str | None = None
     detect_ms: float = 0.0
+    stop_fixes: list[dict] = field(default_factory=list)  # per stop of the report
 
 
 def _finite(v) -> float | None:
     return None if v is None or not math.isfinite(float(v)) else float(v)
 
 
-def _track(segments, report) -> dict:
+EARTH_RADIUS_M = 6_371_008.8  # IUGG mean radius
+
+
+def _stop_fixes(trip, report) -> list[dict]:
+    """Per stop, the GPS fixes recorded inside it: their mean position and spread (RMS distance
+    from the mean, m; local equirectangular). A stop spent idle has none (n_fixes 0)."""
+    from transport.places import Positions
+
+    pos = Positions(trip)
+    out = []
+    for stop in report.stops:
+        i0, i1 = np.searchsorted(pos.t_s, [stop.start_s, stop.end_s])
+        lat, lon = pos.lat[i0:i1], pos.lon[i0:i1]
+        if lat.size == 0:
+            out.append({"n_fixes": 0, "mean_lat_deg": None, "mean_lon_deg": None, "spread_m": None})
+            continue
+        mlat, mlon = float(np.mean(lat)), float(np.mean(lon))
+        north = np.deg2rad(lat - mlat) * EARTH_RADIUS_M
+        east = np.deg2rad(lon - mlon) * EARTH_RADIUS_M * np.cos(np.deg2rad(mlat))
+        spread = float(np.sqrt(np.mean(north**2 + east**2)))
+        out.append(
+            {
+                "n_fixes": int(lat.size),
+                "mean_lat_deg": round(mlat, 7),
+                "mean_lon_deg": round(mlon, 7),
+                "spread_m": round(spread, 2),
+            }
+        )
+    return out
+
+
+def _track(trip, report) -> dict:
     """Every segment's positions on the trip clock, downsampled to TRACK_POINTS_MAX, with the
     leg each point belongs to (the index into the report's legs)."""
-    from transport.trip import build_trip
-
-    trip = build_trip(segments)
     parts = []
     for p in trip.segments:
         lat, lon = p.segment.col("lat_deg"), p.segment.col("lon_deg")
@@ -91,16 +121,19 @@ def detect_trip(segments, inputs: list[SegmentInput], place_names: bool = True) 
     """transport.detect over a dump's fused segments (`segments`: transport.TripSegment, in the
     order of `inputs`). A detection that fails leaves its error, never the fusion's results."""
     from transport import DetectionConfig, detect
+    from transport.trip import build_trip
 
     t0 = time.perf_counter()
     if not segments:
         return Detected(None, inputs, error="the dump has no sensor records: there is no trip")
     try:
         report = detect(segments, DetectionConfig(place_names=place_names))
-        track = _track(segments, report)
-    except (ValueError, ArithmeticError, IndexError) as exc:
-        return Detected(None, inputs, error=f"event detection failed: {exc}")
-    return Detected(report, inputs, track, None, 1000.0 * (time.perf_counter() - t0))
+        trip = build_trip(segments)
+        track, fixes = _track(trip, report), _stop_fixes(trip, report)
+    except Exception as exc:  # a detector's failure must not cost the dump its fused results
+        log.exception("event detection failed")
+        return Detected(None, inputs, error=f"event detection failed: {type(exc).__name__}: {exc}")
+    return Detected(report, inputs, track, None, 1000.0 * (time.perf_counter() - t0), fixes)
 
 
 def _segment_rows(report, inputs: list[SegmentInput]) -> list[dict]:
@@ -181,10 +214,13 @@ def _write(detected: Detected, board_id: int, profile: str, calibration_id: int 
     report = detected.report
     evaluation = evaluate(report, profile)
     rows = _segment_rows(report, detected.inputs)
+    stored = report.as_dict()
+    for stop, fixes in zip(stored["stops"], detected.stop_fixes):
+        stop["fixes"] = fixes  # the service's addition; TripReport.from_dict passes over it
     return TripWrite(
         board_id=board_id,
         profile=profile,
-        report=report.as_dict(),
+        report=stored,
         segments=rows,
         track=detected.track,
         verdict=evaluation.verdict,
@@ -247,11 +283,14 @@ class TripView:
     events: list[dict]  # the stored rows, each with its assessment for this profile ("assessment")
 
 
-def _profile(name: str | None):
-    from transport import ProfileError, get_profile
+def _profile(name):
+    """A profile by name (or a transport.Profile as it is); None: the board's."""
+    from transport import Profile, ProfileError, get_profile
 
+    if name is None or isinstance(name, Profile):
+        return name
     try:
-        return None if name is None else get_profile(name)
+        return get_profile(name)
     except ProfileError as exc:
         raise Invalid(str(exc), code="unknown_profile") from None
 
@@ -269,8 +308,9 @@ def _stored_trip(app: App, dump: dict) -> dict:
     return trip
 
 
-def dump_trip(app: App, actor: Actor, dump_id: int, profile: str | None = None) -> TripView:
-    """The dump's stored trip, its events evaluated for `profile` (default: the board's)."""
+def dump_trip(app: App, actor: Actor, dump_id: int, profile=None) -> TripView:
+    """The dump's stored trip, its events evaluated for `profile` (a name or a
+    transport.Profile; default: the board's)."""
     from transport import TripReport, evaluate
 
     app.permissions.require(actor, "dump.read", Resource("dump", dump_id))
