@@ -34,7 +34,11 @@ def test_panels_and_the_trace_name_fields_of_the_table():
         colours = [fields[n]["color"] for n in p["fields"]]
         assert len(set(colours)) == len(colours), f"panel {p['key']} draws two series in one colour"
         units = {fields[n]["unit"] for n in p["fields"]}
-        assert len(units) == 1 and f"({units.pop()})" in p["axis"], f"panel {p['key']}: one unit, named on its axis"
+        assert len(units) == 1, f"panel {p['key']}: one unit"
+        unit = units.pop()
+        written = {fields[n].get("symbol", unit) for n in p["fields"]}
+        assert f"({unit})" in p["axis"] or f"({written.pop()})" in p["axis"], f"panel {p['key']}: its unit on its axis"
+        assert len(p["axis"]) <= 16, f"panel {p['key']}: an axis label that fits a 130 px chart"
         y = p["y"]
         assert ("fixed" in y) != ("min_span" in y), p
     trace = TABLE["trace"]
