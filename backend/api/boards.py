@@ -3,13 +3,24 @@
 from __future__ import annotations
 
 import json
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any
 
 from fastapi import APIRouter, Body, Query
 from pydantic import BaseModel, ConfigDict, Field, WithJsonSchema
 
 from backend.api.calibration_schema import CALIBRATION_JSON_SCHEMA
-from backend.api.common import ERRORS, App, Caller, EventCounts, FreeText, OneLine, ShortText, SqlInt, event_counts
+from backend.api.common import (
+    ERRORS,
+    App,
+    Caller,
+    EventCounts,
+    FreeText,
+    OneLine,
+    ProfileName,
+    ShortText,
+    SqlInt,
+    event_counts,
+)
 from backend.times import ms_to_iso
 from backend.usecases import boards, calibrations
 from backend.usecases.trips import DEFAULT_PROFILE
@@ -31,7 +42,7 @@ class Board(BaseModel):
     last_dump_id: int | None
     last_dump_at: str | None
     last_recorded_utc: str | None
-    transport_profile: Literal["fragile", "standard", "robust"] = Field(
+    transport_profile: ProfileName = Field(
         description="the event profile its trips are judged by (transport.profiles; default standard)"
     )
     transport_profile_set: bool = Field(description="false: the default profile, none set on the board")
@@ -49,7 +60,7 @@ class BoardPatch(BaseModel):
     name: OneLine | None = None
     notes: FreeText | None = None
     measures_airspeed: bool | None = None
-    transport_profile: Literal["fragile", "standard", "robust"] | None = Field(
+    transport_profile: ProfileName | None = Field(
         None, description="the board's event profile; its stored trips are judged again (no detection)"
     )
     clear_transport_profile: bool = Field(False, description="true: back to the default profile")

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import asyncio
 from collections.abc import Coroutine
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from annotated_types import Interval
 from fastapi import Depends
@@ -20,6 +20,7 @@ from starlette.requests import HTTPConnection
 from backend.application import Application
 from backend.errors import ServiceError
 from backend.permissions import Actor
+from transport.profiles import PROFILES
 
 # An id or serial in a path or query: SQLite integers are 64-bit, so a larger number is
 # refused as invalid (422) instead of failing in the database driver (a 500).
@@ -42,6 +43,10 @@ OneLine = Annotated[
 # free text: line breaks and tabs allowed, other control characters not
 FreeText = Annotated[str, StringConstraints(max_length=NOTE_MAX, pattern=r"^[^\x00-\x08\x0b\x0c\x0e-\x1f\x7f]*$")]
 ShortText = Annotated[str, StringConstraints(max_length=TEXT_MAX, pattern=r"^[^\x00-\x08\x0b\x0c\x0e-\x1f\x7f]*$")]
+
+
+# an event profile's name (transport/profiles.py), as the schema's enum
+ProfileName = Literal[tuple(PROFILES)]
 
 
 class EventCounts(BaseModel):

@@ -9,14 +9,12 @@ from typing import Literal
 from fastapi import APIRouter, Query
 from pydantic import BaseModel, Field
 
-from backend.api.common import ERRORS, App, Caller, EventCounts, SqlInt
+from backend.api.common import ERRORS, App, Caller, EventCounts, ProfileName, SqlInt
 from backend.api.events import NOT_READY, EventOut, PlaceOut, event_model
 from backend.times import ms_to_iso
 from backend.usecases import trips
 
 router = APIRouter(tags=["trips"], responses=ERRORS)
-
-ProfileName = Literal["fragile", "standard", "robust"]
 
 
 def _ms(v) -> int | None:

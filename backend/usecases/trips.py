@@ -252,7 +252,8 @@ def detect_live_trip(app: App, actor: Actor, recording_id: int) -> int | None:
     t = columns["t_s"]
     if t.size < 2:
         return None
-    keep = np.r_[True, np.diff(t) > 0]  # a live wire may repeat a time stamp; detection wants it increasing
+    # a live wire may repeat or reorder a time stamp; detection wants strictly increasing times
+    keep = np.r_[True, t[1:] > np.maximum.accumulate(t)[:-1]]
     columns = {k: np.asarray(v, float)[keep] for k, v in columns.items()}
     segment = TripSegment(
         index=int(rec["segment_index"]),
