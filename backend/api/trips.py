@@ -125,7 +125,8 @@ class TrackOut(BaseModel):
 
 
 class Trip(BaseModel):
-    dump_id: int
+    dump_id: int | None = Field(description="the dump whose trip it is; null for a live recording's")
+    live_recording_id: int | None = Field(description="the live recording whose trip it is (its one segment)")
     board_serial: int | None
     start_utc_ms: int | None
     start_utc: str | None
@@ -177,10 +178,12 @@ def _nan(v):
 
 def trip_model(view: trips.TripView) -> Trip:
     r, ev, row = view.report, view.evaluation, view.trip
+    dump_id = None if view.dump is None else view.dump["id"]
     track = row["track"] or {}
     return Trip(
-        dump_id=view.dump["id"],
-        board_serial=view.dump["board_serial"],
+        dump_id=dump_id,
+        live_recording_id=view.live_recording_id,
+        board_serial=view.board_serial,
         start_utc_ms=_ms(r.start_utc_ms),
         start_utc=ms_to_iso(_ms(r.start_utc_ms)),
         duration_s=r.duration_s,
@@ -207,7 +210,7 @@ def trip_model(view: trips.TripView) -> Trip:
             StopOut(**_period(s), place=_place(s.place), **_fixes(row["report"]["stops"], i))
             for i, s in enumerate(r.stops)
         ],
-        events=[event_model({**e, "dump_id": view.dump["id"]}) for e in view.events],
+        events=[event_model({**e, "dump_id": dump_id}) for e in view.events],
         issues=[
             DataIssueOut(
                 kind=i.kind,
@@ -230,17 +233,32 @@ def trip_model(view: trips.TripView) -> Trip:
     )
 
 
+PROFILE_QUERY = Query(None, description="judge the events by this profile (default: the board's)")
+
+
 @router.get("/api/dumps/{dump_id}/trip", response_model=Trip, responses=NOT_READY)
 def dump_trip(
     dump_id: SqlInt,
     app: App,
     actor: Caller,
-    profile: ProfileName | None = Query(None, description="judge the events by this profile (default: the board's)"),
+    profile: ProfileName | None = PROFILE_QUERY,
 ) -> Trip:
     """The dump's trip: its segments in time order with the idle spans between them, the legs
     and stops, every event with its figures and review, data issues, the profile's verdict, and
     the whole trip's track for a map (each point with its leg). 409 while the dump is fused."""
     return trip_model(trips.dump_trip(app, actor, dump_id, profile))
+
+
+@router.get("/api/recordings/{recording_id}/trip", response_model=Trip, responses=NOT_READY)
+def recording_trip(
+    recording_id: SqlInt,
+    app: App,
+    actor: Caller,
+    profile: ProfileName | None = PROFILE_QUERY,
+) -> Trip:
+    """The trip the recording is part of: its dump's (the same answer as the dump's trip), or a
+    finished live session's own one-segment trip. 409 while the dump is fused or the session is live."""
+    return trip_model(trips.recording_trip(app, actor, recording_id, profile))
 
 
 @router.get("/api/profiles", response_model=list[ProfileOut])

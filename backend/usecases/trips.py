@@ -277,11 +277,13 @@ def detect_live_trip(app: App, actor: Actor, recording_id: int) -> int | None:
 class TripView:
     """A stored trip evaluated for a profile: what the trip page shows."""
 
-    dump: dict
+    dump: dict | None  # the dump whose trip it is; None for a live recording's
     trip: dict
     report: object  # transport.TripReport
     evaluation: object  # transport.Evaluation
     events: list[dict]  # the stored rows, each with its assessment for this profile ("assessment")
+    board_serial: int | None = None
+    live_recording_id: int | None = None  # the live recording whose trip it is
 
 
 def _profile(name):
@@ -309,17 +311,12 @@ def _stored_trip(app: App, dump: dict) -> dict:
     return trip
 
 
-def dump_trip(app: App, actor: Actor, dump_id: int, profile=None) -> TripView:
-    """The dump's stored trip, its events evaluated for `profile` (a name or a
-    transport.Profile; default: the board's)."""
+def _evaluated(app: App, trip: dict, profile) -> tuple:
+    """(report, evaluation, events with their assessments) of a stored trip for a profile."""
     from transport import TripReport, evaluate
 
-    app.permissions.require(actor, "dump.read", Resource("dump", dump_id))
-    chosen = _profile(profile)
-    dump = app.store.dumps.get(dump_id)
-    trip = _stored_trip(app, dump)
     report = TripReport.from_dict(trip["report"])
-    evaluation = evaluate(report, chosen or trip["profile"])
+    evaluation = evaluate(report, profile or trip["profile"])
     grades = _grades(evaluation)
     events = app.store.trips.events(trip_id=trip["id"])
     for e in events:
@@ -327,7 +324,40 @@ def dump_trip(app: App, actor: Actor, dump_id: int, profile=None) -> TripView:
         if a is not None:
             e["severity"], e["verdict"] = a.severity, a.verdict
         e["assessment"] = None if a is None else a.as_dict()
-    return TripView(dump, trip, report, evaluation, events)
+    return report, evaluation, events
+
+
+def dump_trip(app: App, actor: Actor, dump_id: int, profile=None) -> TripView:
+    """The dump's stored trip, its events evaluated for `profile` (a name or a
+    transport.Profile; default: the board's)."""
+    app.permissions.require(actor, "dump.read", Resource("dump", dump_id))
+    chosen = _profile(profile)
+    dump = app.store.dumps.get(dump_id)
+    trip = _stored_trip(app, dump)
+    report, evaluation, events = _evaluated(app, trip, chosen)
+    return TripView(dump, trip, report, evaluation, events, board_serial=dump["board_serial"])
+
+
+def recording_trip(app: App, actor: Actor, recording_id: int, profile=None) -> TripView:
+    """The trip a recording is part of: its dump's, or a finished live session's own."""
+    app.permissions.require(actor, "recording.read", Resource("recording", recording_id))
+    chosen = _profile(profile)
+    rec = app.store.recordings.get(recording_id)
+    if rec["dump_id"] is not None:
+        return dump_trip(app, actor, rec["dump_id"], chosen)
+    trip = app.store.trips.for_recording(recording_id)
+    if trip is None:
+        if rec["status"] == "recording":
+            raise Conflict(
+                f"recording {recording_id} is still live; its trip follows when it ends", code="trip_not_ready"
+            )
+        raise NotFound(f"recording {recording_id} has no trip: it held too little to detect anything", code="no_trip")
+    if trip["report"] is None:
+        raise Invalid(f"recording {recording_id}: {trip['error']}", code="no_trip_report")
+    report, evaluation, events = _evaluated(app, trip, chosen)
+    return TripView(
+        None, trip, report, evaluation, events, board_serial=rec["board_serial"], live_recording_id=recording_id
+    )
 
 
 @dataclass(frozen=True)

@@ -296,6 +296,27 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/recordings/{recording_id}/trip": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Recording Trip
+         * @description The trip the recording is part of: its dump's (the same answer as the dump's trip), or a
+         *     finished live session's own one-segment trip. 409 while the dump is fused or the session is live.
+         */
+        get: operations["recording_trip_api_recordings__recording_id__trip_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/profiles": {
         parameters: {
             query?: never;
@@ -1917,8 +1938,16 @@ export interface components {
         };
         /** Trip */
         Trip: {
-            /** Dump Id */
-            dump_id: number;
+            /**
+             * Dump Id
+             * @description the dump whose trip it is; null for a live recording's
+             */
+            dump_id: number | null;
+            /**
+             * Live Recording Id
+             * @description the live recording whose trip it is (its one segment)
+             */
+            live_recording_id: number | null;
             /** Board Serial */
             board_serial: number | null;
             /** Start Utc Ms */
@@ -3258,6 +3287,76 @@ export interface operations {
             header?: never;
             path: {
                 dump_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Trip"];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description the dump is still being fused, or failed: no trip */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    recording_trip_api_recordings__recording_id__trip_get: {
+        parameters: {
+            query?: {
+                /** @description judge the events by this profile (default: the board's) */
+                profile?: ("fragile" | "standard" | "robust") | null;
+            };
+            header?: never;
+            path: {
+                recording_id: number;
             };
             cookie?: never;
         };

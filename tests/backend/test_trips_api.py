@@ -127,6 +127,9 @@ def test_events_per_dump_and_per_recording_filtered(trip_server):
     high = client.get(f"/api/dumps/{dump_id}/events", params={"severity": "high"}).json()
     assert high and all(e["severity"] == "high" for e in high)
     rec_id = drops[0]["recording_id"]
+    whole = client.get(f"/api/recordings/{rec_id}/trip").json()  # a dump's recording: the dump's trip
+    assert whole["dump_id"] == dump_id and whole["live_recording_id"] is None
+    assert [e["id"] for e in whole["events"]] == [e["id"] for e in every]
     in_rec = client.get(f"/api/recordings/{rec_id}/events").json()
     assert drops[0]["id"] in {e["id"] for e in in_rec} and all(e["recording_id"] == rec_id for e in in_rec)
     assert client.get(f"/api/dumps/{dump_id}/events", params={"kind": "explosion"}).status_code == 422
@@ -229,6 +232,7 @@ def test_refusals(trip_server):
         f"/api/dumps/{dump_id + 999}/events.csv",
         f"/api/dumps/{dump_id + 999}/events.geojson",
         "/api/recordings/999999/events",
+        "/api/recordings/999999/trip",
         "/api/events/999999",
     ):
         r = client.get(path)
@@ -260,6 +264,7 @@ def test_the_trip_endpoints_are_in_the_schema(trip_server):
         "/api/dumps/{dump_id}/events.csv",
         "/api/dumps/{dump_id}/events.geojson",
         "/api/recordings/{recording_id}/events",
+        "/api/recordings/{recording_id}/trip",
         "/api/events/{event_id}/review",
         "/api/profiles",
     ):
@@ -302,6 +307,11 @@ def test_a_finished_live_recording_gets_its_events(trip_server):
     assert live_tilt["dump_id"] is None and live_tilt["recording_id"] == live_id
     assert live_tilt["t_recording_s"] == pytest.approx(tilt["t_recording_s"], abs=TIME_TOLERANCE_S)
     assert live_tilt["max_tilt_deg"] == pytest.approx(tilt["max_tilt_deg"], abs=0.5)
+    trip = client.get(f"/api/recordings/{live_id}/trip").json()  # its own one-segment trip
+    assert trip["dump_id"] is None and trip["live_recording_id"] == live_id
+    assert [s["recording_id"] for s in trip["segments"]] == [live_id] and trip["idle"] == []
+    assert [e["id"] for e in trip["events"]] == [e["id"] for e in events]
+    assert trip["profile"]["name"] == "fragile" and trip["verdict"] == "fail"  # 38 deg against 30
     board = client.get(f"/api/boards/{sim.board_serial}").json()
     assert board["event_counts"]["high"] + board["event_counts"]["medium"] + board["event_counts"]["low"] > sum(
         client.get(f"/api/dumps/{dump_id}").json()["event_counts"][k] for k in ("high", "medium", "low")
