@@ -17,7 +17,9 @@ PDF = "application/pdf"
 @router.get(
     "/{dump_id}/report.pdf",
     response_class=Response,
-    responses={200: {"content": {PDF: {"schema": {"type": "string", "format": "binary"}}}, "description": "the report"}},
+    responses={
+        200: {"content": {PDF: {"schema": {"type": "string", "format": "binary"}}}, "description": "the report"}
+    },
 )
 def trip_report(
     dump_id: SqlInt,

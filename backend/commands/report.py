@@ -24,7 +24,9 @@ def register(app: typer.Typer) -> None:
         dump_id: int = typer.Argument(..., help="Dump id (see the dashboard or GET /api/dumps)."),
         out: Path = typer.Option(..., "--out", "-o", help="The PDF file to write."),
         paper: Paper = typer.Option(Paper.a4, "--paper", help="a4 or letter (US Letter)."),
-        profile: str | None = typer.Option(None, "--profile", help="Judge by this event profile (default: the board's)."),
+        profile: str | None = typer.Option(
+            None, "--profile", help="Judge by this event profile (default: the board's)."
+        ),
         data_dir: Path | None = DataDir,
     ) -> None:
         """Write a dump's trip report (verdict, legs, map, events, charts, evidence) as PDF.

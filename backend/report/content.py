@@ -13,7 +13,6 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from zoneinfo import ZoneInfo
 
-
 SEVERE = ("high",)
 VERDICT_WORDS = {"pass": "PASS", "fail": "FAIL", "undetermined": "UNDETERMINED"}
 KIND_WORDS = {
@@ -130,7 +129,9 @@ def event_figures(e: dict) -> str:
             parts.append(f"struck face {e['face']}")
     elif kind == "drop":
         parts.append(f"height {_num(e.get('height_m'), '.2f', 'm')}")
-        parts.append(f"free fall {_num(1000.0 * e['fall_time_s'] if _finite(e.get('fall_time_s')) else None, '.0f', 'ms')}")
+        parts.append(
+            f"free fall {_num(1000.0 * e['fall_time_s'] if _finite(e.get('fall_time_s')) else None, '.0f', 'ms')}"
+        )
         bound = ">= " if e.get("impact_lower_bound") else ""
         parts.append(f"impact {bound}{_num(e.get('impact_peak_g'), '.2f', 'g')}")
         if e.get("impact_face"):
@@ -163,6 +164,18 @@ def _orientation_words(o: dict | None) -> str:
         f"roll {o['roll_deg']:.1f}°, pitch {o['pitch_deg']:.1f}°, tilt {o['tilt_deg']:.1f}°, "
         f"{o.get('side_up') or '?'} up"
     )
+
+
+def _attitude_rows(e: dict) -> list[list[str]]:
+    """The box's attitude around the event, where the event knows it."""
+    if e["kind"] == "tilt":
+        return [["attitude at the largest angle", _orientation_words(e.get("at_max"))]] if e.get("at_max") else []
+    rows = []
+    if e.get("before"):
+        rows.append(["attitude before", _orientation_words(e["before"])])
+    if e.get("after"):
+        rows.append(["attitude after", _orientation_words(e["after"])])
+    return rows
 
 
 def _review_words(review: dict | None) -> str:
@@ -241,12 +254,42 @@ def _evidence(inputs: ReportInputs) -> list[list[str]]:
         rows.append(["calibration", f"id {cal['id']}, version {cal['version']}, installed {cal['created_at']}"])
         rows.append(["calibration fit", calibration_fit_words(cal.get("calibration") or {})])
     rows.append(["mrec version", inputs.mrec_version or "unknown"])
-    if inputs.fusion_settings:
-        rows.append(["fusion settings", ", ".join(f"{k} {v}" for k, v in sorted(inputs.fusion_settings.items()))])
-    thresholds = (inputs.trip.get("report") or {}).get("config") or {}
-    if thresholds:
-        rows.append(["detection thresholds", ", ".join(f"{k} {v:g}" if _finite(v) else f"{k} {v}" for k, v in sorted(thresholds.items()))])
+    for name, value in inputs.fusion_settings.items():
+        rows.append([f"fusion: {name}", str(value)])
+    rows.append(["detection", detection_words((inputs.trip.get("report") or {}).get("config") or {})])
     rows.append(["report made", inputs.generated_utc or "unknown"])
+    return rows
+
+
+def detection_words(config: dict) -> str:
+    """The detection levels a reader weighs the events by; every setting is in the appendix."""
+    shock, tilt, motion = config.get("shock") or {}, config.get("tilt") or {}, config.get("motion") or {}
+    words = []
+    if _finite(shock.get("detect_g")):
+        words.append(f"a shock is |a - g| above {shock['detect_g']:g} g")
+    if _finite(shock.get("free_fall_g")) and _finite(shock.get("free_fall_min_s")):
+        words.append(
+            f"a fall is |a| below {shock['free_fall_g']:g} g for {1000 * shock['free_fall_min_s']:.0f} ms or more"
+        )
+    if _finite(tilt.get("detect_deg")) and _finite(tilt.get("min_s")):
+        words.append(f"a tilt is more than {tilt['detect_deg']:g}° from upright for {tilt['min_s']:g} s or more")
+    if _finite(motion.get("stop_min_s")):
+        words.append(f"a stop is {motion['stop_min_s']:g} s or more at rest")
+    return "; ".join(words) + ("; every setting in the appendix" if config else "") or "default settings"
+
+
+def settings_rows(config: dict, prefix: str = "") -> list[list[str]]:
+    """Every detection setting, flattened (`shock.detect_g 1.5`), for the appendix."""
+    rows = []
+    for key in sorted(config):
+        value = config[key]
+        name = f"{prefix}{key}"
+        if isinstance(value, dict):
+            rows += settings_rows(value, f"{name}.")
+        elif isinstance(value, (list, tuple)):
+            rows.append([name, " to ".join(f"{v:g}" if _finite(v) else str(v) for v in value)])
+        else:
+            rows.append([name, f"{value:g}" if _finite(value) else str(value)])
     return rows
 
 
@@ -299,8 +342,7 @@ def build(inputs: ReportInputs) -> dict:
                 "reason": a.get("reason", ""),
                 "review": _review_words(inputs.reviews.get(i)),
                 "severe": a.get("severity") in SEVERE,
-                "before": _orientation_words(e.get("before") or (e.get("at_max") if e["kind"] == "tilt" else None)),
-                "after": _orientation_words(e.get("after")),
+                "attitude": _attitude_rows(e),
             }
         )
     failed = [e for e in numbered if e["verdict"] == "FAIL"]
@@ -316,7 +358,8 @@ def build(inputs: ReportInputs) -> dict:
         "board": f"{board.get('name') or 'unnamed board'} (serial {board.get('serial', '?')})",
         "verdict": VERDICT_WORDS.get(verdict, verdict.upper()),
         "verdict_reason": (
-            f"{len(failed)} event(s) failed the profile: " + ", ".join(f"{e['n']} {e['kind']} {e['label']}" for e in failed)
+            f"{len(failed)} event(s) failed the profile: "
+            + ", ".join(f"{e['n']} {e['kind']} {e['label']}" for e in failed)
             if failed
             else ("no event failed the profile" if verdict == "pass" else "some figures could not be judged")
         ),
@@ -340,11 +383,10 @@ def build(inputs: ReportInputs) -> dict:
         "events": numbered,
         "severe_events": [e for e in numbered if e["severe"]],
         "evidence": _evidence(inputs),
+        "settings": settings_rows(report.get("config") or {}),
         "check": (
             f"Fetch the raw dump (GET /api/dumps/{inputs.dump['id']}/raw) and check its SHA-256 against the one "
             "above; `mrec report` on the same dump and calibration gives the same figures."
         ),
         "generated": inputs.generated_utc,
     }
-
-

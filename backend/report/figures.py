@@ -78,7 +78,9 @@ class TimeAxis:
     def __init__(self, idle: list[dict], recorded_s: float):
         self.cap_s = max(0.03 * max(recorded_s, 1.0), 20.0)
         self.gaps = sorted(
-            (float(i["start_s"]), float(i["end_s"])) for i in idle if float(i["end_s"]) - float(i["start_s"]) > self.cap_s
+            (float(i["start_s"]), float(i["end_s"]))
+            for i in idle
+            if float(i["end_s"]) - float(i["start_s"]) > self.cap_s
         )
 
     def __call__(self, t_s) -> np.ndarray:
@@ -96,11 +98,20 @@ class TimeAxis:
 
         for a, b in self.gaps:
             xa = float(self(a))
-            ax.axvspan(xa, xa + self.cap_s, facecolor="#eeeeee", hatch="///", edgecolor="#bbbbbb", linewidth=0, zorder=0)
+            ax.axvspan(
+                xa, xa + self.cap_s, facecolor="#eeeeee", hatch="///", edgecolor="#bbbbbb", linewidth=0, zorder=0
+            )
             if label:
                 ax.text(
-                    xa + self.cap_s / 2, 0.5, f"idle {span_words(b - a)}", transform=ax.get_xaxis_transform(),
-                    ha="center", va="center", fontsize=5, color="#333333", rotation=90,
+                    xa + self.cap_s / 2,
+                    0.5,
+                    f"idle {span_words(b - a)}",
+                    transform=ax.get_xaxis_transform(),
+                    ha="center",
+                    va="center",
+                    fontsize=5,
+                    color="#333333",
+                    rotation=90,
                 )
 
     def ticks(self, ax, t_end_s: float) -> None:
@@ -135,7 +146,9 @@ def _event_marks(ax, events: list[dict], axis: TimeAxis, *, numbers: bool) -> No
         marker, colour = KIND_MARKER.get(e["kind_key"], ("o", "#333333"))
         x = float(axis(e["t_s"]))
         ax.axvline(x, color=colour, linewidth=0.6, linestyle=":", zorder=1)
-        ax.plot([x], [1.0], marker=marker, color=colour, markersize=4, transform=ax.get_xaxis_transform(), clip_on=False)
+        ax.plot(
+            [x], [1.0], marker=marker, color=colour, markersize=4, transform=ax.get_xaxis_transform(), clip_on=False
+        )
         if numbers and x - last_x > 0.025 * x_span:  # crowded numbers are left to the table
             ax.text(x, 1.06, e["n"], transform=ax.get_xaxis_transform(), ha="center", va="bottom", fontsize=5)
             last_x = x
@@ -160,7 +173,9 @@ def trip_charts(series: TripSeries, environment: dict | None, report: dict, even
                 ax.plot(xs, ys, color="#1f5fa8" if key == "speed" else "#6b4c9a", linewidth=0.7)
         else:
             te = np.asarray(environment["t_s"], float)
-            lo_key, hi_key = ("pressure_alt_min_m", "pressure_alt_max_m") if key == "alt" else ("temp_min_c", "temp_max_c")
+            lo_key, hi_key = (
+                ("pressure_alt_min_m", "pressure_alt_max_m") if key == "alt" else ("temp_min_c", "temp_max_c")
+            )
             lo = np.asarray(environment[lo_key], float)
             hi = np.asarray(environment[hi_key], float)
             xe = axis(te + 30.0)
@@ -208,8 +223,12 @@ def trip_map(series: TripSeries, events: list[dict], stops: list[dict], basemap:
         p = s.get("place")
         if p:
             sx, sy = _local_xy(p["lat_deg"], p["lon_deg"], lat0, lon0)
-            ax.plot([sx], [sy], marker="o", markerfacecolor="white", markeredgecolor="#333333", markersize=5, linestyle="")
-    placed = [(e, *_local_xy(e["place"]["lat_deg"], e["place"]["lon_deg"], lat0, lon0)) for e in events if e.get("place")]
+            ax.plot(
+                [sx], [sy], marker="o", markerfacecolor="white", markeredgecolor="#333333", markersize=5, linestyle=""
+            )
+    placed = [
+        (e, *_local_xy(e["place"]["lat_deg"], e["place"]["lon_deg"], lat0, lon0)) for e in events if e.get("place")
+    ]
     extent = max(float(np.nanmax(x) - np.nanmin(x)), float(np.nanmax(y) - np.nanmin(y)), 0.05)
     groups: list[list] = []  # events closer than 2 % of the map share one label
     for e, ex, ey in placed:
@@ -243,13 +262,17 @@ def burst_chart(t_ms: np.ndarray, acc_mps2: np.ndarray, range_g: float | None, t
     for k, (name, style) in enumerate((("x", "-"), ("y", "--"), ("z", ":"))):
         ax.plot(t_ms, g[:, k], linestyle=style, linewidth=0.8, label=f"a{name}")
     ax.plot(t_ms, np.linalg.norm(g, axis=1), color="black", linewidth=1.0, label="|a|")
-    if range_g:
+    peak = float(np.nanmax(np.abs(g))) if np.isfinite(g).any() else 0.0
+    if range_g and peak > 0.5 * range_g:  # near the rail: draw it (a 200 g part's rail would flatten a 5 g burst)
         for sign in (1, -1):
             ax.axhline(sign * range_g, color="#c0282d", linewidth=0.6, linestyle="-.")
-        ax.text(t_ms[-1], range_g, f" range ±{range_g:g} g", fontsize=6, va="bottom", ha="right", color="#c0282d")
+        ax.set_ylim(-1.25 * range_g, 1.25 * range_g)
+        ax.text(t_ms[0], range_g, f"range ±{range_g:g} g", fontsize=6, va="bottom", ha="left", color="#c0282d")
+    elif range_g:
+        ax.text(t_ms[0], peak, f"range ±{range_g:g} g (off the chart)", fontsize=6, va="bottom", ha="left")
     ax.axvline(0.0, color="#555555", linewidth=0.6)
     ax.set_xlabel("time from the burst's trigger (ms)")
     ax.set_ylabel("specific force (g)")
     ax.set_title(title, fontsize=8)
-    ax.legend(loc="upper right", fontsize=6, ncol=4)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=6, frameon=False)
     return _svg(fig)

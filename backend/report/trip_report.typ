@@ -80,22 +80,26 @@
 == The trip's charts
 #figure(image("charts.svg", width: 100%), caption: [Ground speed, tilt from upright, pressure altitude and temperature (minute minimum to maximum, grey) over the trip; events marked (triangles: shocks and drops, squares: tilts) at the dotted lines.])
 
-#for e in c.severe_events [
+#if c.severe_events.len() > 0 [
   #pagebreak(weak: true)
-  == #e.n: #e.kind, #e.label (#e.severity, #e.verdict)
-  #kv((
-    ("time", [#e.utc #if e.local != "" [\ #e.local] \ trip time #e.trip_time]),
-    ("place", [#e.place (#e.n on the trip map)]),
-    ("figures", e.figures),
-    ("judgement", e.reason),
-    ("attitude before", e.before),
-    ("attitude after", e.after),
-    ("review", e.review),
-  ))
-  #if e.burst_svg != none [
-    #figure(image(e.burst_svg, width: 100%), caption: [The event's burst: accelerometer axes and |a|, in g, against ms from the trigger.])
-  ] else [
-    No burst was recorded for this event: its figures come from the records (#e.figures).
+  = Severe events
+]
+#for e in c.severe_events [
+  #block(breakable: false, above: 14pt)[
+    == #e.n: #e.kind, #e.label (#e.severity, #e.verdict)
+    #kv((
+      ("time", [#e.utc #if e.local != "" [\ #e.local] \ trip time #e.trip_time]),
+      ("place", [#e.place (#e.n on the trip map)]),
+      ("figures", e.figures),
+      ("judgement", e.reason),
+      ..e.attitude,
+      ("review", e.review),
+    ))
+    #if e.burst_svg != none [
+      #figure(image(e.burst_svg, width: 100%), caption: [#e.n's burst: accelerometer axes and |a| in g against ms from the trigger; dash-dot: the part's range.])
+    ] else [
+      No burst was recorded for #e.n: its figures come from the 5 Hz records.
+    ]
   ]
 ]
 
@@ -104,3 +108,15 @@
 #kv(c.evidence)
 
 *How to check this report.* #c.check
+
+#if c.settings.len() > 0 [
+  == Appendix: detection settings
+  #set text(size: 7pt)
+  #columns(2, table(
+    columns: (1fr, auto),
+    stroke: none,
+    inset: 1.5pt,
+    ..c.settings.map(r => (raw(r.at(0)), r.at(1))).flatten(),
+  ))
+]
+

@@ -8,6 +8,7 @@ says, and the same dump and calibration give the same report.
 
 from __future__ import annotations
 
+import json
 import math
 from datetime import UTC, datetime
 from importlib import metadata
@@ -45,7 +46,10 @@ def _series(app: App, actor: Actor, view: trips.TripView):
         if seg.get("recording_id") is None:
             continue
         data, *_ = read_series(
-            app, actor, int(seg["recording_id"]), ["speed_mps", "roll_deg", "pitch_deg", "lat_deg", "lon_deg"],
+            app,
+            actor,
+            int(seg["recording_id"]),
+            ["speed_mps", "roll_deg", "pitch_deg", "lat_deg", "lon_deg"],
             points=SERIES_POINTS,
         )
         t = data["t_s"]
@@ -58,12 +62,17 @@ def _series(app: App, actor: Actor, view: trips.TripView):
         return TripSeries(empty, empty, empty, empty, empty, [])
     parts.sort(key=lambda p: float(p[0][0]))
     t = np.concatenate([p[0] for p in parts])
-    col = {k: np.concatenate([p[1][k] for p in parts]) for k in ("speed_mps", "roll_deg", "pitch_deg", "lat_deg", "lon_deg")}
+    col = {
+        k: np.concatenate([p[1][k] for p in parts])
+        for k in ("speed_mps", "roll_deg", "pitch_deg", "lat_deg", "lon_deg")
+    }
     legs = view.report.legs
     starts = np.array([leg.start_s for leg in legs]) if legs else np.zeros(0)
     idx = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, max(len(legs) - 1, 0))
     modes = [legs[i].mode for i in idx] if legs else ["road"] * t.size
-    return TripSeries(t, col["speed_mps"], _tilt_deg(col["roll_deg"], col["pitch_deg"]), col["lat_deg"], col["lon_deg"], modes)
+    return TripSeries(
+        t, col["speed_mps"], _tilt_deg(col["roll_deg"], col["pitch_deg"]), col["lat_deg"], col["lon_deg"], modes
+    )
 
 
 def _burst_for(bursts, event: dict, segments: dict[int, dict]):
@@ -77,7 +86,11 @@ def _burst_for(bursts, event: dict, segments: dict[int, dict]):
     for b in bursts:
         if b.segment_index != event["segment"]:
             continue
-        t0 = float(seg["start_s"]) - float(seg["t0_recording_s"]) + b.trigger_s(int(seg["start_tick"]), float(seg["rate_hz"]))
+        t0 = (
+            float(seg["start_s"])
+            - float(seg["t0_recording_s"])
+            + b.trigger_s(int(seg["start_tick"]), float(seg["rate_hz"]))
+        )
         t_ms = b.t_ms()
         lo, hi = t0 + t_ms[0] / 1000.0, t0 + t_ms[-1] / 1000.0
         dt = 0.0 if lo <= event["t_s"] <= hi else min(abs(event["t_s"] - lo), abs(event["t_s"] - hi))
@@ -87,7 +100,13 @@ def _burst_for(bursts, event: dict, segments: dict[int, dict]):
 
 
 def trip_report_pdf(
-    app: App, actor: Actor, dump_id: int, *, paper: str = "a4", profile: str | None = None, made_at: datetime | None = None
+    app: App,
+    actor: Actor,
+    dump_id: int,
+    *,
+    paper: str = "a4",
+    profile: str | None = None,
+    made_at: datetime | None = None,
 ) -> bytes:
     """The dump's trip report as PDF bytes (A4 or US Letter)."""
     from backend.report import PAPERS, ReportInputs, build, typeset
@@ -102,6 +121,8 @@ def trip_report_pdf(
     calibration = (
         app.store.boards.get_calibration(int(view.trip["calibration_id"])) if view.trip.get("calibration_id") else None
     )
+    if calibration is not None and isinstance(calibration.get("calibration"), str):
+        calibration = dict(calibration, calibration=json.loads(calibration["calibration"]))
     events, reviews = [], {}
     for i, row in enumerate(view.events):
         detail = dict(row["detail"])
@@ -123,9 +144,11 @@ def trip_report_pdf(
         received_by=dump.get("received_by"),
         mrec_version=_mrec_version(),
         fusion_settings={
-            "path": "batch (forward filter and smoother)",
-            "airspeed": "measured (pitot)" if board and board.get("measures_airspeed") else "not measured",
-            "calibration": f"id {calibration['id']}" if calibration else "nominal (none installed)",
+            "path": "batch: forward filter and smoother over each segment (docs/fusion.md)",
+            "airspeed": "measured (pitot fitted)"
+            if board and board.get("measures_airspeed")
+            else "not measured (no pitot)",
+            "calibration applied": f"id {calibration['id']}" if calibration else "nominal datasheet values",
         },
         generated_utc=made_at.isoformat().replace("+00:00", "Z"),
     )
