@@ -193,8 +193,11 @@ def _local_xy(lat, lon, lat0, lon0):
     return (np.asarray(lon, float) - lon0) * k * 111.32, (np.asarray(lat, float) - lat0) * 110.57
 
 
-def trip_map(series: TripSeries, events: list[dict], stops: list[dict], basemap: list | None = None) -> bytes:
-    """The track on a local equirectangular grid in km (north up), legs by style, events numbered."""
+def trip_map(series: TripSeries, events: list[dict], stops: list[dict], basemap_dir=None) -> bytes:
+    """The track on a local equirectangular grid in km (north up), legs by style, events numbered,
+    over the coastlines, borders and towns of the vendored basemap (backend/report/basemap.py)."""
+    from backend.report import basemap
+
     plt = _pyplot()
     ok = np.isfinite(series.lat_deg) & np.isfinite(series.lon_deg)
     fig, ax = plt.subplots(figsize=(6.7, 4.2))
@@ -205,9 +208,22 @@ def trip_map(series: TripSeries, events: list[dict], stops: list[dict], basemap:
     lat0 = float(np.nanmedian(series.lat_deg[ok]))
     lon0 = float(np.nanmedian(series.lon_deg[ok]))
     x, y = _local_xy(series.lat_deg, series.lon_deg, lat0, lon0)
-    for line in basemap or []:  # [(lats, lons)] coastline / border polylines
-        bx, by = _local_xy(line[0], line[1], lat0, lon0)
-        ax.plot(bx, by, color="#9a9a9a", linewidth=0.5, zorder=0)
+    lat_ok, lon_ok = series.lat_deg[ok], series.lon_deg[ok]
+    pad_lat = max(0.2 * float(np.ptp(lat_ok)), 0.02)
+    pad_lon = max(0.2 * float(np.ptp(lon_ok)), 0.02)
+    box = (
+        (float(lat_ok.min()) - pad_lat, float(lat_ok.max()) + pad_lat),
+        (float(lon_ok.min()) - pad_lon, float(lon_ok.max()) + pad_lon),
+    )
+    for lat, lon in basemap.lines_near(basemap_dir, *box):  # coastlines and borders
+        bx, by = _local_xy(lat, lon, lat0, lon0)
+        ax.plot(bx, by, color="#9a9a9a", linewidth=0.6, zorder=0)
+    for lat, lon, name in basemap.places_near(basemap_dir, *box):
+        px, py = _local_xy(lat, lon, lat0, lon0)
+        ax.plot([px], [py], marker=".", color="#777777", markersize=3, zorder=0)
+        ax.annotate(
+            name, (float(px), float(py)), xytext=(2, -6), textcoords="offset points", fontsize=5, color="#555555"
+        )
     modes = series.mode or ["road"] * len(x)
     seen: set[str] = set()
     start = 0
@@ -247,7 +263,12 @@ def trip_map(series: TripSeries, events: list[dict], stops: list[dict], basemap:
     for kind, (marker, colour) in KIND_MARKER.items():
         if any(e["kind_key"] == kind for e in events):
             ax.plot([], [], marker=marker, color=colour, linestyle="", label=kind)
-    ax.set_aspect("equal", adjustable="datalim")
+    (la, lb), (oa, ob) = box
+    x0, y0 = _local_xy(la, oa, lat0, lon0)
+    x1, y1 = _local_xy(lb, ob, lat0, lon0)
+    ax.set_xlim(float(x0), float(x1))
+    ax.set_ylim(float(y0), float(y1))
+    ax.set_aspect("equal", adjustable="box")
     ax.set_xlabel(f"km east of {abs(lon0):.3f}°{'E' if lon0 >= 0 else 'W'}")
     ax.set_ylabel(f"km north of {abs(lat0):.3f}°{'N' if lat0 >= 0 else 'S'}")
     ax.legend(loc="best", fontsize=6, frameon=True)

@@ -75,6 +75,12 @@ def _series(app: App, actor: Actor, view: trips.TripView):
     )
 
 
+def _basemap_dir(app: App):
+    """The dashboard's vendored Natural Earth basemap (frontend/vendor/basemap), if installed."""
+    frontend = getattr(app.settings, "frontend_dir", None)
+    return None if frontend is None else frontend / "vendor" / "basemap"
+
+
 def _burst_for(bursts, event: dict, segments: dict[int, dict]):
     """The burst that holds a severe event's time, if the dump recorded one. A burst's trigger
     is on its segment's record clock (ticks from the segment's start tick); the trip clock is
@@ -159,7 +165,7 @@ def trip_report_pdf(
     series = _series(app, actor, view)
     report = inputs.trip["report"]
     figures = {
-        "map.svg": fig.trip_map(series, marked, report.get("stops") or []),
+        "map.svg": fig.trip_map(series, marked, report.get("stops") or [], _basemap_dir(app)),
         "charts.svg": fig.trip_charts(series, report.get("environment"), report, marked),
     }
     segments = {}

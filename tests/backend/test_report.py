@@ -173,3 +173,16 @@ def test_local_time_is_the_zone_at_the_place():
         "CEST (Europe/Berlin)"
     )
     assert report_content.local_words(None, place) == ""
+
+
+def test_the_map_draws_the_dashboards_basemap_near_the_trip():
+    """The vendored Natural Earth arcs near a coast and a border, and the largest towns."""
+    from backend.report import basemap
+
+    vendored = Path(__file__).resolve().parents[2] / "frontend" / "vendor" / "basemap"
+    shanghai = basemap.lines_near(vendored, (30.5, 32.0), (120.5, 122.5))
+    assert shanghai, "the Yangtze delta's coastline"
+    assert all(((30.5 <= lat) & (lat <= 32.0)).any() or lat.min() <= 30.5 for lat, _ in shanghai)
+    assert basemap.places_near(vendored, (30.5, 32.0), (120.5, 122.5))[0][2] == "Shanghai"
+    assert basemap.lines_near(vendored, (0.0, 0.5), (-30.0, -29.5)) == []  # the open Atlantic
+    assert basemap.lines_near(None, (30.5, 32.0), (120.5, 122.5)) == []
