@@ -182,7 +182,8 @@ def test_the_map_draws_the_dashboards_basemap_near_the_trip():
     vendored = Path(__file__).resolve().parents[2] / "frontend" / "vendor" / "basemap"
     shanghai = basemap.lines_near(vendored, (30.5, 32.0), (120.5, 122.5))
     assert shanghai, "the Yangtze delta's coastline"
-    assert all(((30.5 <= lat) & (lat <= 32.0)).any() or lat.min() <= 30.5 for lat, _ in shanghai)
+    for lat, lon in shanghai:  # each arc crosses the box
+        assert lat.max() >= 30.5 and lat.min() <= 32.0 and lon.max() >= 120.5 and lon.min() <= 122.5
     assert basemap.places_near(vendored, (30.5, 32.0), (120.5, 122.5))[0][2] == "Shanghai"
     assert basemap.lines_near(vendored, (0.0, 0.5), (-30.0, -29.5)) == []  # the open Atlantic
     assert basemap.lines_near(None, (30.5, 32.0), (120.5, 122.5)) == []
