@@ -25,7 +25,20 @@ from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match, Route
 
-from backend.api import boards, bursts, dumps, events, health, jobs, live, recordings, reports, trips, viewer
+from backend.api import (
+    boards,
+    bursts,
+    calibrations,
+    dumps,
+    events,
+    health,
+    jobs,
+    live,
+    recordings,
+    reports,
+    trips,
+    viewer,
+)
 from backend.api.schemas import add_message_schemas
 from backend.application import Application
 from backend.errors import ServiceError, disk_full_error, storage_full
@@ -35,7 +48,7 @@ from backend.usecases import service
 
 log = logging.getLogger("mrec.app")
 
-ROUTERS = [health, boards, dumps, bursts, trips, events, reports, recordings, jobs, viewer, live]
+ROUTERS = [health, boards, calibrations, dumps, bursts, trips, events, reports, recordings, jobs, viewer, live]
 
 
 def _answer_unrouted(app: FastAPI, routes: list) -> None:

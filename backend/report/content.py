@@ -297,7 +297,7 @@ def calibration_fit_words(cal: dict) -> str:
     """The fit's residuals as the calibration's notes hold them (mrec calibrate writes them)."""
     notes = cal.get("notes") or {}
     words = []
-    acc = notes.get("acc") if isinstance(notes.get("acc"), dict) else {}
+    acc = notes.get("accel") if isinstance(notes.get("accel"), dict) else {}  # fusion/calibration/calibrate.py
     if acc.get("residual_deg"):
         words.append(f"accelerometer residual max {max(acc['residual_deg']):.3f}°")
     mag = notes.get("mag") if isinstance(notes.get("mag"), dict) else {}
