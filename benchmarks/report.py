@@ -67,9 +67,15 @@ def main() -> None:
 
         pages = len(pypdf.PdfReader(io.BytesIO(pdf)).pages)
         app.close()
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}; python {platform.python_version()}")
-    print(f"trip: transport-events x{args.scale:g}, dump {len(image):,} bytes; report: {pages} pages, {len(pdf):,} bytes")
-    print(f"report: median {statistics.median(wall):.2f} s wall, {statistics.median(cpu):.2f} s CPU over {args.runs} runs")
+    print(
+        f"machine: {platform.machine()}, {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}; python {platform.python_version()}"
+    )
+    print(
+        f"trip: transport-events x{args.scale:g}, dump {len(image):,} bytes; report: {pages} pages, {len(pdf):,} bytes"
+    )
+    print(
+        f"report: median {statistics.median(wall):.2f} s wall, {statistics.median(cpu):.2f} s CPU over {args.runs} runs"
+    )
     for name, seconds in sorted(parts.items(), key=lambda kv: -kv[1]):
         print(f"  {name:<12} {seconds:6.2f} s (cumulative, one profiled run)")
 

@@ -86,6 +86,31 @@ export const api = {
   /** @returns {Promise<Board[]>} */
   boards: () => ok(client.GET("/api/boards")),
 
+  /** @param {number} serial @returns {Promise<Board>} */
+  board: (serial) => ok(client.GET("/api/boards/{serial}", { params: { path: { serial } } })),
+
+  /**
+   * @param {number} serial
+   * @param {import("../types/openapi").components["schemas"]["BoardPatch"]} patch
+   * @returns {Promise<Board>}
+   */
+  editBoard: (serial, patch) => ok(client.PATCH("/api/boards/{serial}", { params: { path: { serial } }, body: patch })),
+
+  /** @param {number} serial */
+  calibrationHistory: (serial) => ok(client.GET("/api/boards/{serial}/calibration-history", { params: { path: { serial } } })),
+
+  /** @param {number} serial @param {number} a @param {number} b */
+  compareCalibrations: (serial, a, b) =>
+    ok(client.GET("/api/boards/{serial}/calibrations/compare", { params: { path: { serial }, query: { a, b } } })),
+
+  /** @param {number} serial @param {number} version */
+  rollBackCalibration: (serial, version) =>
+    ok(client.POST("/api/boards/{serial}/calibrations/{version}/roll-back", { params: { path: { serial, version } } })),
+
+  /** A calibration file's JSON (as `mrec calibrate --out` writes it) installed as the board's next version. @param {number} serial @param {Record<string, unknown>} calibration */
+  installCalibration: (serial, calibration) =>
+    ok(client.PUT("/api/boards/{serial}/calibration", { params: { path: { serial } }, body: /** @type {any} */ (calibration) })),
+
   /**
    * @param {{board?: number, dump?: number, start?: string, end?: string, limit?: number, order?: "newest" | "oldest"}} [query]
    * @returns {Promise<Recording[]>}

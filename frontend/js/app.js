@@ -11,6 +11,7 @@ import { UploadManager } from "./upload.js";
 import * as fleet from "./fleet.js";
 import * as recording from "./recording.js";
 import * as live from "./live.js";
+import * as board from "./board.js";
 import { esc } from "./format.js";
 import { parseHash } from "./url.js";
 import { store } from "./store.js";
@@ -40,6 +41,7 @@ export function registerRoute(pattern, mount, nav, title) {
 registerRoute(/^\/$/, fleet.mount, "fleet", "mrec");
 registerRoute(/^\/recordings\/(\d+)$/, recording.mount, "fleet", "mrec · recording");
 registerRoute(/^\/live$/, live.mount, "live", "mrec · live");
+registerRoute(/^\/boards\/(\d+)$/, board.mount, "fleet", "mrec · board");
 
 const picker = /** @type {HTMLInputElement} */ (document.getElementById("file-picker"));
 /** @type {AppContext} */

@@ -1,0 +1,77 @@
+"""A board's page in Chromium (issue 12.2): its calibration status, history with fit figures,
+the drift charts, installing a calibration file by upload, comparing two versions, rolling back
+(the board's dump reprocessed), editing the name, and its recordings marked uncalibrated where
+they are. A real server on 127.0.0.1 with a real SQLite file; no request leaves 127.0.0.1."""
+
+from __future__ import annotations
+
+import json
+
+import httpx
+import pytest
+from frontend_testkit import upload, wait_job, wait_until
+
+from fusion.calibration import Calibration
+
+pytestmark = pytest.mark.browser
+
+
+def _calibration(serial: int, scale: float, bias: float) -> dict:
+    cal = json.loads(Calibration.identity(serial).to_json())
+    cal["acc"]["J"] = [[scale, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    cal["acc"]["E"] = [bias, 0.0, 0.0]
+    cal["notes"] = {"accel": {"residual_deg": [0.01, 0.02, 0.05]}, "mag": {"residual_rms_ut": 0.61}}
+    return cal
+
+
+def test_board_page_history_install_compare_roll_back(server, worker, make_page, dump_image, tmp_path):
+    with httpx.Client(base_url=server.url, timeout=60) as c:
+        body = upload(c, dump_image, "board.bin")
+        serial = body["dump"]["board_serial"]
+        assert wait_job(c, body["job"]["id"], worker)["state"] == "done"
+        rp = make_page()
+        page = rp.page
+        page.goto(f"{server.url}/#/boards/{serial}")
+        page.wait_for_selector("[data-testid=calibration-status]")
+        assert "never calibrated" in page.inner_text("[data-testid=calibration-status]")
+        assert "uncalibrated" in page.inner_text("#board-recordings-table")
+
+        for i, (scale, bias) in enumerate(((1.002, 0.04), (1.005, 0.01))):
+            path = tmp_path / f"cal-{i}.json"
+            path.write_text(json.dumps(_calibration(serial, scale, bias)))
+            page.set_input_files("#calibration-file", str(path))
+            wait_until(lambda i=i: f"installed as v{i + 1}" in page.inner_text(".install-status"), "install", page)
+        wait_until(lambda: page.locator("#calibration-table tbody tr").count() == 2, "two versions", page)
+        assert page.inner_text("[data-testid=calibration-status]") == "calibrated"
+        top = page.inner_text("#calibration-table tbody tr:first-child")
+        assert "v2" in top and "current" in top and "0.050 °" in top and "0.61 µT" in top and "1.00500" in top
+        page.wait_for_selector("[data-testid=drift-scale] canvas")
+        page.wait_for_selector("[data-testid=drift-bias] canvas")
+
+        not_json = tmp_path / "notes.json"
+        not_json.write_text("this is not JSON")
+        page.set_input_files("#calibration-file", str(not_json))
+        wait_until(lambda: "is not a JSON calibration file" in page.inner_text(".install-status"), "refusal", page)
+
+        page.check('input[name=compare][value="1"]')
+        page.check('input[name=compare][value="2"]')
+        page.wait_for_selector("#comparison")
+        assert "0.003000" in page.inner_text("#comparison")
+
+        page.once("dialog", lambda d: d.accept())
+        page.click('button.roll-back[data-version="1"]')
+        wait_until(lambda: "current again as v3" in page.inner_text(".install-status"), "roll back", page)
+        assert "1 dump(s) queued" in page.inner_text(".install-status")
+        wait_until(lambda: page.locator("#calibration-table tbody tr").count() == 3, "three versions", page)
+        assert "roll back to version 1" in page.inner_text("#calibration-table tbody tr:first-child")
+        assert c.get(f"/api/boards/{serial}").json()["calibration_version"] == 3
+
+        page.fill("#board-edit input[name=name]", "Truck 7")
+        page.click("#board-edit button[type=submit]")
+        wait_until(lambda: page.inner_text("#board-edit .saved") == "Saved.", "saved", page)
+        assert c.get(f"/api/boards/{serial}").json()["name"] == "Truck 7"
+        assert "Truck 7" in page.inner_text("#board-head h2")
+
+        page.goto(f"{server.url}/#/boards/999")
+        page.wait_for_selector("text=No board 999")
+        assert rp.outside_requests() == [] and rp.errors == []
