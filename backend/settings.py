@@ -44,6 +44,7 @@ class Settings:
     rejected_max_age_days: float = DEFAULT_REJECTED_MAX_AGE_DAYS  # and of anything older than this
     serial_ports: tuple[str, ...] = ()  # configured ports shown beside the detected ones
     frontend_dir: Path = field(default=_REPO_FRONTEND)
+    calibration_interval_days: float = 365.0  # a board's calibration is due this long after it was installed
 
     @property
     def db_path(self) -> Path:
@@ -134,4 +135,5 @@ def load_settings(data_dir: str | os.PathLike | None = None, **overrides) -> Set
         ),
         serial_ports=tuple(dict.fromkeys(ports)),
         frontend_dir=Path(pick("frontend_dir", "MREC_FRONTEND_DIR", str, str(_REPO_FRONTEND))),
+        calibration_interval_days=pick("calibration_interval_days", "MREC_CALIBRATION_INTERVAL_DAYS", float, 365.0),
     )

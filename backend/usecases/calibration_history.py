@@ -19,7 +19,6 @@ from backend.permissions import Actor, Resource
 from backend.usecases.calibrations import install_calibration
 from backend.usecases.context import App
 
-DEFAULT_INTERVAL_DAYS = 365  # a bench calibration a year: the ADIS parts' datasheets quote bias drift per year
 PARTS = ("acc", "gyro", "mag")
 
 
@@ -88,7 +87,7 @@ def calibration_history(app: App, actor: Actor, serial: int) -> dict:
     board = app.store.boards.get(serial)
     current = app.store.boards.current_calibration(board["id"])
     rows = app.store.boards.calibrations(board["id"])
-    interval = float(getattr(app.settings, "calibration_interval_days", DEFAULT_INTERVAL_DAYS))
+    interval = float(app.settings.calibration_interval_days)
     return {
         "board_serial": serial,
         "status": calibration_status(current, interval),
