@@ -94,6 +94,67 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/boards/{serial}/calibration-history": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Calibration History
+         * @description Every calibration version of the board, oldest first, and whether a new one is due.
+         */
+        get: operations["calibration_history_api_boards__serial__calibration_history_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/boards/{serial}/calibrations/compare": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Compare Calibrations
+         * @description What changed from version a to version b, per part.
+         */
+        get: operations["compare_calibrations_api_boards__serial__calibrations_compare_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/boards/{serial}/calibrations/{version}/roll-back": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Roll Back
+         * @description Make an earlier version current again (installed as a new version that says so); the
+         *     board's dumps are reprocessed with it.
+         */
+        post: operations["roll_back_api_boards__serial__calibrations__version__roll_back_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/dumps": {
         parameters: {
             query?: never;
@@ -450,6 +511,28 @@ export interface paths {
          *     The review stays with the event when its dump is reprocessed and the event is found again.
          */
         put: operations["review_event_api_events__event_id__review_put"];
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/dumps/{dump_id}/report.pdf": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Trip Report
+         * @description The trip's report: verdict against the profile, legs, map, events with their bursts and
+         *     reviews, the trip's charts, and the evidence that ties it to the raw dump (its SHA-256, the
+         *     calibration, the mrec version). 409 while the dump is still being fused.
+         */
+        get: operations["trip_report_api_dumps__dump_id__report_pdf_get"];
+        put?: never;
         post?: never;
         delete?: never;
         options?: never;
@@ -1130,6 +1213,21 @@ export interface components {
             /** Reprocess Job Ids */
             reprocess_job_ids: number[];
         };
+        /** ComparisonOut */
+        ComparisonOut: {
+            /** Board Serial */
+            board_serial: number;
+            /** A */
+            a: number;
+            /** B */
+            b: number;
+            /** Parts */
+            parts: {
+                [key: string]: components["schemas"]["PartChange"];
+            };
+            fit_a: components["schemas"]["FitFigures"];
+            fit_b: components["schemas"]["FitFigures"];
+        };
         /** ConnectRequest */
         ConnectRequest: {
             /**
@@ -1392,6 +1490,37 @@ export interface components {
             /** Unit */
             unit: string;
         };
+        /**
+         * FitFigures
+         * @description The fit's figures as `mrec calibrate` recorded them (null: not fitted, or a file installed without them).
+         */
+        FitFigures: {
+            /**
+             * Acc Residual Max Deg
+             * @description largest face residual of the six-position fit, as an angle
+             */
+            acc_residual_max_deg: number | null;
+            /**
+             * Acc Face Error Max Deg
+             * @description largest leave-one-out face error
+             */
+            acc_face_error_max_deg: number | null;
+            /** Gyro Residual Max Deg */
+            gyro_residual_max_deg: number | null;
+            /** Gyro Bias Dps */
+            gyro_bias_dps: number[] | null;
+            /** Mag Residual Rms Ut */
+            mag_residual_rms_ut: number | null;
+            /**
+             * Temp C
+             * @description the board's temperature during the session
+             */
+            temp_c: number | null;
+            /** Verdict */
+            verdict: string | null;
+            /** Method */
+            method: string | null;
+        };
         /** FlashStatus */
         FlashStatus: {
             /**
@@ -1479,6 +1608,14 @@ export interface components {
              * @description the face to show in red, as events name it ("bottom (-Z)"), its axis ("-Z") or word; null clears
              */
             face?: string | null;
+        };
+        /** HistoryOut */
+        HistoryOut: {
+            /** Board Serial */
+            board_serial: number;
+            status: components["schemas"]["StatusOut"];
+            /** Versions */
+            versions: components["schemas"]["VersionOut"][];
         };
         /**
          * IdleSpanOut
@@ -1651,6 +1788,29 @@ export interface components {
             tilt_deg: number | null;
             /** Side Up */
             side_up: string;
+        };
+        /** PartChange */
+        PartChange: {
+            /** J Max Change */
+            J_max_change: number;
+            /** J Change */
+            J_change: number[][];
+            /** E Max Change */
+            E_max_change: number;
+            /** E Change */
+            E_change: number[];
+            /** E Unit */
+            E_unit: string;
+        };
+        /**
+         * PartOut
+         * @description One part's transfer x_calibrated = J x_nominal + E (eq. 1); null where not stored.
+         */
+        PartOut: {
+            /** J */
+            J: number[][] | null;
+            /** E */
+            E: number[] | null;
         };
         /** PlaceOut */
         PlaceOut: {
@@ -1842,6 +2002,15 @@ export interface components {
              */
             note: string;
         };
+        /** RollBack */
+        RollBack: {
+            /**
+             * Reprocess
+             * @description reprocess the board's dumps with it (default)
+             * @default true
+             */
+            reprocess: boolean;
+        };
         /** Series */
         Series: {
             /** Recording Id */
@@ -1902,6 +2071,21 @@ export interface components {
         SessionRequest: {
             /** Recording Id */
             recording_id: number;
+        };
+        /** StatusOut */
+        StatusOut: {
+            /**
+             * State
+             * @description never: nominal datasheet values (uncalibrated); due: older than the interval
+             * @enum {string}
+             */
+            state: "never" | "due" | "ok";
+            /** Calibrated At */
+            calibrated_at: string | null;
+            /** Due At */
+            due_at: string | null;
+            /** Interval Days */
+            interval_days: number;
         };
         /** StopOut */
         StopOut: {
@@ -2065,6 +2249,24 @@ export interface components {
             salvage: {
                 [key: string]: unknown;
             };
+        };
+        /** VersionOut */
+        VersionOut: {
+            /** Id */
+            id: number;
+            /** Version */
+            version: number;
+            /** Created At */
+            created_at: string;
+            /** Note */
+            note: string;
+            /** Current */
+            current: boolean;
+            /** Parts */
+            parts: {
+                [key: string]: components["schemas"]["PartOut"];
+            };
+            fit: components["schemas"]["FitFigures"];
         };
         /** ViewerLink */
         ViewerLink: {
@@ -2620,6 +2822,190 @@ export interface operations {
                     /** @description fit figures and verdicts, for people */
                     notes: Record<string, never>;
                 };
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CalibrationPut"];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    calibration_history_api_boards__serial__calibration_history_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                serial: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HistoryOut"];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    compare_calibrations_api_boards__serial__calibrations_compare_get: {
+        parameters: {
+            query: {
+                /** @description the earlier version */
+                a: number;
+                /** @description the later version */
+                b: number;
+            };
+            header?: never;
+            path: {
+                serial: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ComparisonOut"];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    roll_back_api_boards__serial__calibrations__version__roll_back_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                serial: number;
+                version: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: {
+            content: {
+                "application/json": components["schemas"]["RollBack"] | null;
             };
         };
         responses: {
@@ -3878,6 +4264,78 @@ export interface operations {
             };
             /** @description Not Found */
             404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    trip_report_api_dumps__dump_id__report_pdf_get: {
+        parameters: {
+            query?: {
+                /** @description A4 or US Letter */
+                paper?: "a4" | "letter";
+                /** @description judge by this event profile (default: the board's) */
+                profile?: string | null;
+            };
+            header?: never;
+            path: {
+                dump_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description the report */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/pdf": string;
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Conflict */
+            409: {
                 headers: {
                     [name: string]: unknown;
                 };
