@@ -1,6 +1,7 @@
-"""The trip report (docs/report.md): a simulated storage box's trip with shocks, drops and tilts,
-uploaded to a real server on 127.0.0.1 with a real SQLite file, fused by the worker's code, and
-its PDF read back (pypdf's text extraction) and checked against the API and the stored dump."""
+"""The trip report (docs/report.md) of the demo's storage-box trip (its ingest path: calibrated
+board, fragile profile, format-2 dump with a drop, a knock and a tilt in bursts), fused by the
+worker's code into a real SQLite file and served on 127.0.0.1; the PDF read back (pypdf's text
+extraction) and checked against the API and the stored dump, and kept in test-output/."""
 
 from __future__ import annotations
 
@@ -13,10 +14,9 @@ from pathlib import Path
 import httpx
 import pypdf
 import pytest
-from backend_testkit import process_queue, upload
+from backend_testkit import process_queue
 from typer.testing import CliRunner
 
-import simulator
 from backend.cli import app as cli
 from backend.report import content as report_content
 
@@ -37,20 +37,30 @@ def flat(text: str) -> str:
 
 @pytest.fixture(scope="module")
 def trip_dump(tmp_path_factory):
-    """A shortened transport-events trip (format 2, with bursts), uploaded and fused."""
+    """The demo's storage-box trip (backend/commands/demo.py's ingest path), fused."""
     from server_testkit import ServerThread
 
+    from backend.application import Application
+    from backend.commands.demo import ingest_scenario
+    from backend.permissions import Actor
     from backend.settings import load_settings
 
     data_dir = tmp_path_factory.mktemp("report-data")
-    image = simulator.simulate("transport-events", seed=3, duration_scale=0.2).image()
     settings = load_settings(data_dir)
+    application = Application(settings)
+    try:
+        res, sim, _ = ingest_scenario(application, Actor.system("demo"), "storage-box", 3, 0.05)
+    finally:
+        application.close()
+    assert process_queue(settings) >= 1
     with ServerThread(settings) as srv, httpx.Client(base_url=srv.url, timeout=120) as client:
-        r = upload(client, image, "box.bin")
-        assert r.status_code in (200, 201), r.text
-        dump_id = r.json()["dump"]["id"]
-        process_queue(settings)
-        yield {"client": client, "dump_id": dump_id, "image": image, "settings": settings, "data_dir": data_dir}
+        yield {
+            "client": client,
+            "dump_id": res.dump["id"],
+            "image": sim.image(),
+            "settings": settings,
+            "data_dir": data_dir,
+        }
 
 
 def test_report_matches_the_api_and_the_stored_dump(trip_dump):
@@ -65,12 +75,13 @@ def test_report_matches_the_api_and_the_stored_dump(trip_dump):
     assert r.headers["content-type"] == "application/pdf"
     assert f"dump-{dump_id}-report.pdf" in r.headers["content-disposition"]
     OUTPUT.mkdir(exist_ok=True)
-    (OUTPUT / "trip-report-transport-events.pdf").write_bytes(r.content)
+    (OUTPUT / "trip-report-demo-storage-box.pdf").write_bytes(r.content)
     text, sizes = pdf_text(r.content)
     squeezed = flat(text)
 
     assert set(sizes) == {A4_PT}
     assert len(sizes) >= 3
+    assert "storage box A (serial 4103)" in squeezed and "Profile: fragile" in squeezed
     assert f"page 1 of {len(sizes)}" in text
     sha = hashlib.sha256(trip_dump["image"]).hexdigest()
     assert sha == hashlib.sha256(raw).hexdigest() == dump["sha256"]
@@ -84,7 +95,8 @@ def test_report_matches_the_api_and_the_stored_dump(trip_dump):
     n_severe = sum(1 for e in events if e["severity"] == "high")
     assert n_severe > 0
     assert squeezed.count("on the trip map)") == n_severe  # one section per severe event
-    assert "none installed: nominal datasheet values (uncalibrated data)" in squeezed
+    assert re.search(r"calibration id \d+, version 1, installed", squeezed)  # the demo calibrates its boards
+    assert "accelerometer residual max" in squeezed
     assert "flash format version 2" in squeezed
 
 
@@ -123,8 +135,8 @@ def test_cli_twice_gives_the_same_content_and_a_new_calibration_changes_its_bloc
     res = runner.invoke(cli, ["report", str(dump_id), "--out", str(tmp_path / "c.pdf"), "--data-dir", data_dir])
     assert res.exit_code == 0, res.output
     after = flat(pdf_text((tmp_path / "c.pdf").read_bytes())[0])
-    assert "none installed" in texts[0] and "none installed" not in after
-    assert re.search(r"calibration id \d+, version 1, installed", after)
+    assert re.search(r"version 1, installed", texts[0]) and not re.search(r"version 1, installed", after)
+    assert re.search(r"calibration id \d+, version 2, installed", after)
     assert "magnetometer rms 0.42 µT" in after
 
 
