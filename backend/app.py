@@ -26,6 +26,8 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match, Route
 
 from backend.api import boards, bursts, dumps, health, jobs, live, recordings, viewer
+from backend.api.headers import SecurityHeaders
+from backend.api.origins import RequestGuard
 from backend.api.schemas import add_message_schemas
 from backend.application import Application
 from backend.errors import ServiceError, disk_full_error, storage_full
@@ -96,6 +98,10 @@ def create_app(settings: Settings, *, policy: Policy = allow_all) -> FastAPI:
         lifespan=lifespan,
     )
     app.state.application = application
+    # Every request, WebSockets too: a Host we answer for, and a page of ours (docs/security.md);
+    # then the security headers on every answer, refusals included (the last added runs first).
+    app.add_middleware(RequestGuard, trusted_hosts=settings.trusted_hosts, allowed_origins=settings.allowed_origins)
+    app.add_middleware(SecurityHeaders)
 
     @app.exception_handler(ServiceError)
     async def _service_error(request: Request, exc: ServiceError):

@@ -23,6 +23,10 @@ DEFAULT_UPLOAD_IDLE_S = 30.0
 DEFAULT_REJECTED_MAX_BYTES = 256 * 1024 * 1024
 DEFAULT_REJECTED_MAX_AGE_DAYS = 30.0
 SETTINGS_FILE = "settings.json"
+# Host names the service always answers for (a browser on this machine); the bound host and the
+# configured `allowed_hosts` are added. Any other Host header is refused: DNS rebinding.
+LOOPBACK_HOSTS = ("127.0.0.1", "localhost", "::1")
+WILDCARD_BINDS = ("", "0.0.0.0", "::")
 
 _REPO_FRONTEND = Path(__file__).resolve().parent.parent / "frontend"
 
@@ -42,7 +46,9 @@ class Settings:
     upload_idle_s: float = DEFAULT_UPLOAD_IDLE_S  # an upload that sends nothing for this long is dropped (408)
     rejected_max_bytes: int = DEFAULT_REJECTED_MAX_BYTES  # rejected/ is pruned, oldest first, to this size
     rejected_max_age_days: float = DEFAULT_REJECTED_MAX_AGE_DAYS  # and of anything older than this
-    serial_ports: tuple[str, ...] = ()  # configured ports shown beside the detected ones
+    serial_ports: tuple[str, ...] = ()  # configured ports shown beside the detected ones (and the only URLs allowed)
+    allowed_hosts: tuple[str, ...] = ()  # Host names answered beside the loopback names and the bound host
+    allowed_origins: tuple[str, ...] = ()  # other origins whose pages may change things ("https://mrec.example")
     frontend_dir: Path = field(default=_REPO_FRONTEND)
 
     @property
@@ -63,6 +69,13 @@ class Settings:
     def tmp_dir(self) -> Path:
         """Uploads in flight; same filesystem as dumps/ so the final move is an atomic rename."""
         return self.data_dir / "tmp"
+
+    @property
+    def trusted_hosts(self) -> tuple[str, ...]:
+        """Every host name a request's Host header may name (lower case, no port)."""
+        bound = () if self.host in WILDCARD_BINDS else (self.host,)
+        names = [h.strip().lower().strip("[]").rstrip(".") for h in LOOPBACK_HOSTS + bound + self.allowed_hosts]
+        return tuple(dict.fromkeys(h for h in names if h))
 
     def ensure_dirs(self) -> None:
         for d in (self.data_dir, self.dumps_dir, self.rejected_dir, self.tmp_dir):
@@ -120,6 +133,13 @@ def load_settings(data_dir: str | os.PathLike | None = None, **overrides) -> Set
         ports += [p.strip() for p in ports_env.split(",") if p.strip()]  # URLs hold colons: comma-separated
     ports += list(overrides.get("serial_ports") or ())
 
+    def listed(key: str, env_key: str) -> tuple[str, ...]:
+        """A list setting: settings.json's, then the environment's (comma-separated), then the options'."""
+        values = [str(v) for v in file.get(key, [])]
+        values += [v.strip() for v in env.get(env_key, "").split(",") if v.strip()]
+        values += list(overrides.get(key) or ())
+        return tuple(dict.fromkeys(values))
+
     return Settings(
         data_dir=data_dir,
         host=pick("host", "MREC_HOST", str, DEFAULT_HOST),
@@ -133,5 +153,7 @@ def load_settings(data_dir: str | os.PathLike | None = None, **overrides) -> Set
             "rejected_max_age_days", "MREC_REJECTED_MAX_AGE_DAYS", float, DEFAULT_REJECTED_MAX_AGE_DAYS
         ),
         serial_ports=tuple(dict.fromkeys(ports)),
+        allowed_hosts=listed("allowed_hosts", "MREC_ALLOWED_HOSTS"),
+        allowed_origins=listed("allowed_origins", "MREC_ALLOWED_ORIGINS"),
         frontend_dir=Path(pick("frontend_dir", "MREC_FRONTEND_DIR", str, str(_REPO_FRONTEND))),
     )

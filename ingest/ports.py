@@ -130,3 +130,14 @@ def list_serial_ports(configured: Iterable[str] = (), include_system: bool = Tru
     for name in configured_ports(configured):
         found.setdefault(name, PortInfo(name, "configured", source="configured", available=_available(name)))
     return list(found.values())
+
+
+def allowed_ports(configured: Iterable[str] = ()) -> set[str]:
+    """The ports a live session may open: the system's, the running emulated boards' (device
+    paths, never URLs) and the configured ones (the only pyserial URLs allowed: a
+    `socket://host:port` typed into the dashboard would make the server connect anywhere)."""
+    return {
+        p.device
+        for p in list_serial_ports(configured)
+        if p.source in ("system", "configured") or (p.source == "emulated" and not _is_url(p.device))
+    }

@@ -29,7 +29,6 @@ class WorkerInfo(BaseModel):
 class Health(BaseModel):
     ok: bool = Field(description="the service answers and its disk can take another upload")
     schema_version: int
-    data_dir: str
     max_upload_bytes: int
     queued_jobs: int
     running_jobs: int

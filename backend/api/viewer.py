@@ -26,7 +26,8 @@ from starlette.websockets import WebSocketState
 from backend.api.common import ERRORS, App, Caller, SqlInt, get_actor, get_application, until_first_returns
 from backend.errors import Forbidden, NotFound
 from backend.usecases import viewer
-from backend.viewer.client import client_page
+from backend.viewer.client import client_page, client_page_csp
+from backend.viewer.sessions import RELAY_KEY_HEADER
 
 router = APIRouter(tags=["viewer"], responses=ERRORS)  # every error in the one shape, 422 included
 
@@ -84,7 +85,11 @@ def _info(session, recording_id: int) -> SessionInfo:
 
 @router.get("/viewer/", include_in_schema=False)
 def viser_client() -> Response:
-    return Response(client_page(), media_type="text/html", headers={"Cache-Control": "no-cache"})
+    return Response(
+        client_page(),
+        media_type="text/html",
+        headers={"Cache-Control": "no-cache", "Content-Security-Policy": client_page_csp()},
+    )
 
 
 @router.post("/api/viewer/sessions", response_model=SessionInfo, status_code=201)
@@ -174,6 +179,7 @@ async def relay(ws: WebSocket, token: str) -> None:
         async with websockets.asyncio.client.connect(
             f"ws://127.0.0.1:{session.port}/",
             subprotocols=[subprotocol] if subprotocol else None,
+            additional_headers={RELAY_KEY_HEADER: session.relay_key},
             max_size=None,
             compression=None,
             open_timeout=10,

@@ -142,7 +142,20 @@ def register(app: typer.Typer) -> None:
             help="Fusion worker processes to start beside the server (0: run `mrec worker` yourself).",
         ),
         serial_port: list[str] = typer.Option(
-            [], "--serial-port", help="A serial port or pyserial URL to list in the dashboard (repeatable)."
+            [],
+            "--serial-port",
+            help="A serial port or pyserial URL a live session may open, listed in the dashboard (repeatable).",
+        ),
+        allowed_host: list[str] = typer.Option(
+            [],
+            "--allowed-host",
+            help="Another host name the dashboard is reached by (beside 127.0.0.1, localhost and --host; "
+            "repeatable). Requests naming any other Host are refused (DNS rebinding).",
+        ),
+        allowed_origin: list[str] = typer.Option(
+            [],
+            "--allowed-origin",
+            help="Another origin whose pages may change things here, e.g. https://mrec.example (repeatable).",
         ),
         max_upload_mb: float | None = typer.Option(
             None, "--max-upload-mb", min=1, help="Largest dump accepted by upload, in MB (default 64)."
@@ -157,6 +170,8 @@ def register(app: typer.Typer) -> None:
             host=host,
             port=port,
             serial_ports=serial_port,
+            allowed_hosts=allowed_host,
+            allowed_origins=allowed_origin,
             max_upload_bytes=int(max_upload_mb * 2**20) if max_upload_mb else None,
         )
         try:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from backend.errors import NotFound
+from backend.errors import Forbidden, NotFound
 from backend.permissions import Actor, Resource
 from backend.usecases.context import App
 
@@ -59,8 +59,19 @@ def get_session(app: App, actor: Actor, session_id: str) -> Any:
 
 def connect_board(app: App, actor: Actor, port: str) -> tuple[Any, bool]:
     """Open the port and identify the board: (session, created); a port connected already
-    gives its session back. Talks to the port: call it off the event loop."""
+    gives its session back. Only a port the system lists or the administrator configured is
+    opened; any other name is refused before the file system is touched, with the same words
+    whether or not it exists. Talks to the port: call it off the event loop."""
+    from ingest.ports import allowed_ports
+
     app.permissions.require(actor, "live.control", Resource("serial_port", port))
+    port = port.strip()
+    if port not in allowed_ports(app.settings.serial_ports):
+        raise Forbidden(
+            "not an allowed port: connect one of the ports this server lists, or ask its administrator to "
+            "configure it (mrec serve --serial-port PORT)",
+            code="port_not_allowed",
+        )
     return app.live.connect(port, actor=actor)
 
 

@@ -15,7 +15,9 @@ WORKER_STALE_S = 6.0  # a worker not seen for three presence periods is gone (ki
 def health(app: App, actor: Actor) -> dict:
     """Alive, and whether it can do its work: the queue, the fusion workers that are ready
     (a job queued before any is waits for one to start), and the free disk (a full disk
-    refuses uploads with 507). `ok` is false when the disk cannot take one more upload."""
+    refuses uploads with 507). `ok` is false when the disk cannot take one more upload.
+    Not the data directory's path: where the server keeps its files is no one's business
+    over HTTP (an administrator's page can show it once there are roles)."""
     app.permissions.require(actor, "service.health", Resource("service"))
     counts = app.store.jobs.counts_by_state()
     settings = app.settings
@@ -33,7 +35,6 @@ def health(app: App, actor: Actor) -> dict:
     return {
         "ok": room,
         "schema_version": app.store.schema_version(),
-        "data_dir": str(settings.data_dir),
         "max_upload_bytes": settings.max_upload_bytes,
         "queued_jobs": counts.get("queued", 0),
         "running_jobs": counts.get("running", 0),

@@ -16,6 +16,9 @@ and orbiting, zooming and replaying draw as before.
 
 from __future__ import annotations
 
+import base64
+import hashlib
+import re
 from functools import lru_cache
 from pathlib import Path
 
@@ -78,3 +81,41 @@ def client_page() -> bytes:
     html = VISER_CLIENT_HTML.read_text(encoding="utf-8")
     head = html.index("<head>") + len("<head>")
     return (html[:head] + RENDER_GATE_JS + html[head:]).encode("utf-8")
+
+
+def _inline_script_hashes(html: str) -> list[str]:
+    """CSP hash sources ('sha256-...') of the page's inline scripts, exactly as served."""
+    hashes = []
+    for match in re.finditer(r"<script(?![^>]*\ssrc=)[^>]*>(.*?)</script>", html, re.S):
+        digest = hashlib.sha256(match.group(1).encode("utf-8")).digest()
+        hashes.append(f"'sha256-{base64.b64encode(digest).decode()}'")
+    return hashes
+
+
+@lru_cache(maxsize=1)
+def client_page_csp() -> str:
+    """The Content-Security-Policy of viser's page, allowing exactly what it needs:
+    - its two inline scripts by hash (the render gate above and viser's loader), and with
+      'strict-dynamic' the module script the loader creates from the page's packed payload;
+    - 'wasm-unsafe-eval': the loader decompresses the payload with a zstd WebAssembly module;
+    - style-src 'unsafe-inline': the loader and the app's UI library insert <style> elements
+      (styles cannot run script; the page shows no user-supplied markup);
+    - blob: for the images and workers the 3D scene makes in memory, and data: for what the
+      bundle carries inline and fetches (its WebAssembly decoders, the environment map);
+    and, like the dashboard, nothing from any other origin, framed only by our own pages."""
+    scripts = " ".join(_inline_script_hashes(client_page().decode("utf-8")))
+    return "; ".join(
+        [
+            "default-src 'self'",
+            f"script-src {scripts} 'strict-dynamic' 'unsafe-eval' 'wasm-unsafe-eval'",
+            "style-src 'self' 'unsafe-inline'",
+            "img-src 'self' data: blob:",
+            "font-src 'self' data:",
+            "worker-src 'self' blob:",
+            "connect-src 'self' data: blob:",
+            "object-src 'none'",
+            "base-uri 'self'",
+            "form-action 'self'",
+            "frame-ancestors 'self'",
+        ]
+    )

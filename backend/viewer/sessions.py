@@ -3,7 +3,11 @@
 viser's `server.scene` goes to every browser connected to that server; a recording page
 owns its cursor, so each page gets a session: a token, a viser server on 127.0.0.1 with a
 free port, and the scene built on it. The browser never talks to that port: it reaches it
-through the backend's relay (backend/api/viewer.py), one origin and one port.
+through the backend's relay (backend/api/viewer.py), one origin and one port, behind the
+app's Host and Origin checks (and its sign-in, once there is one). The viser server itself
+refuses every request, page or WebSocket, that lacks its session's relay key (a secret header
+only the relay sends): a page on another origin, or another user of this machine, cannot
+open the port directly and watch a recording.
 A server costs about 15 ms and one thread; idle sessions are closed after a while.
 """
 
@@ -11,6 +15,8 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import hmac
+import http
 import io
 import secrets
 import threading
@@ -26,20 +32,53 @@ IDLE_CLOSE_S = 15 * 60.0  # a session nobody is connected to is closed after thi
 MAX_SESSIONS = 32
 
 
-def start_viser_server() -> viser.ViserServer:
-    """A quiet viser server on a free 127.0.0.1 port with the Share button hidden
-    (it calls an outside service) and no control panel (the page has its own controls).
+RELAY_KEY_HEADER = "X-Mrec-Relay-Key"  # the relay sends it; the viser server refuses requests without it
+_STARTING = threading.Lock()  # one viser server starts at a time: the key hook below is process-wide
+
+
+@contextlib.contextmanager
+def _relay_key_required(key: str):
+    """While a viser server starts, its WebSocket server (websockets' `serve`, which viser 1.1.1
+    calls in its own thread before ViserServer() returns) gets a `process_request` that answers
+    403 to any request without `key` in RELAY_KEY_HEADER, then hands over to viser's own (which
+    serves its page over HTTP). viser has no option for this, so the hook wraps the call."""
+    import websockets.asyncio.server as ws_server
+
+    original = ws_server.serve
+    expected = key.encode()
+
+    def serve(handler, *args, process_request=None, **kwargs):
+        def relay_only(connection, request):
+            offered = request.headers.get(RELAY_KEY_HEADER, "").encode("utf-8", "replace")
+            if not hmac.compare_digest(offered, expected):
+                return connection.respond(http.HTTPStatus.FORBIDDEN, "open the 3D view through the mrec dashboard\n")
+            return process_request(connection, request) if process_request is not None else None
+
+        return original(handler, *args, process_request=relay_only, **kwargs)
+
+    ws_server.serve = serve
+    try:
+        yield
+    finally:
+        ws_server.serve = original
+
+
+def start_viser_server() -> tuple[viser.ViserServer, str]:
+    """A quiet viser server on a free 127.0.0.1 port that answers only requests carrying its
+    relay key (returned beside it), with the Share button hidden (it calls an outside service)
+    and no control panel (the page has its own controls).
     The default lights cast no shadows: nothing in the recording or live scenes receives
     one (the ground grid has no shadow), and the shadow maps were three extra render passes
     per frame, costly with software WebGL."""
     import viser
 
-    with contextlib.redirect_stdout(io.StringIO()):
+    key = secrets.token_urlsafe(24)
+    with _STARTING, _relay_key_required(key), contextlib.redirect_stdout(io.StringIO()):
         server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     server.gui.configure_theme(show_share_button=False, show_logo=False, control_width="small")
     server.gui.main_panel.minimize()
     server.scene.configure_default_lights(enabled=True, cast_shadow=False)
-    return server
+    return server, key
 
 
 @dataclass
@@ -48,6 +87,7 @@ class ViewerSession:
     key: str  # what is shown, e.g. "recording:12" or "live:/dev/ttyUSB0"
     server: viser.ViserServer
     scene: Any  # RecordingScene, or whatever the builder returned (the live view's scene)
+    relay_key: str = field(default="", repr=False)  # what the relay sends its viser server (RELAY_KEY_HEADER)
     created: float = field(default_factory=time.monotonic)
     last_used: float = field(default_factory=time.monotonic)
     connections: int = 0
@@ -73,13 +113,15 @@ class ViewerHub:
     def create(self, key: str, build: Callable[[viser.ViserServer], Any]) -> ViewerSession:
         """Start a viser server, let `build(server)` fill its scene, and register the session."""
         self.close_idle()
-        server = start_viser_server()
+        server, relay_key = start_viser_server()
         try:
             scene = build(server)
         except BaseException:
             _stop_quietly(server)
             raise
-        session = ViewerSession(token=secrets.token_urlsafe(12), key=key, server=server, scene=scene)
+        session = ViewerSession(
+            token=secrets.token_urlsafe(12), key=key, server=server, scene=scene, relay_key=relay_key
+        )
         with self._lock:
             self._sessions[session.token] = session
         self._enforce_limit()

@@ -72,11 +72,46 @@ def test_rate_out_of_range_is_refused(client, board):
     assert client.get(f"/api/live/sessions/{s['id']}").json()["streaming"] is False
 
 
-def test_unknown_port_is_a_clear_error(client, tmp_path):
-    r = client.post("/api/live/sessions", json={"port": str(tmp_path / "no-such-tty")})
-    assert r.status_code == 502
-    assert "no-such-tty" in r.json()["error"]["message"]
+def test_a_port_neither_listed_nor_configured_is_not_allowed(client, tmp_path, board):
+    """Issue 10.2: only the ports the system lists or the administrator configured are opened;
+    a missing path, an existing file, a tty not configured and every pyserial URL get the same
+    answer, which says nothing about the server's file system."""
+    existing = tmp_path / "exists.txt"
+    existing.write_text("x")
+    asked = [
+        str(tmp_path / "no-such-tty"),
+        str(existing),
+        "/dev/null",
+        "socket://127.0.0.1:8204",
+        "rfc2217://127.0.0.1:8204",
+        "loop://",
+        "spy://" + board.port_path,
+        "hwgrep://.*",
+        board.port_path + "/../ttyMREC0",
+    ]
+    answers = set()
+    for port in asked:
+        r = client.post("/api/live/sessions", json={"port": port})
+        assert r.status_code == 403, (port, r.text)
+        error = r.json()["error"]
+        assert error["code"] == "port_not_allowed" and error["message"].startswith("not an allowed port"), error
+        answers.add(r.text)
+    assert len(answers) == 1, "every refused port gets the same words"
     assert client.get("/api/live/sessions").json() == []
+
+
+def test_a_configured_url_is_allowed(tmp_path):
+    """A pyserial URL the administrator configured is opened (here loop://, which answers
+    nothing: a clear 502 about the board, not a refusal)."""
+    import httpx
+    from server_testkit import ServerThread
+
+    from backend.settings import load_settings
+
+    with ServerThread(load_settings(tmp_path / "data", serial_ports=("loop://",))) as srv:
+        r = httpx.post(srv.url + "/api/live/sessions", json={"port": "loop://"}, timeout=120)
+    assert r.status_code != 403, r.text
+    assert r.json()["error"]["code"] != "port_not_allowed"
 
 
 def test_unplug_and_replug_mid_stream_recovers_and_marks_the_gap(client, board, ws):
