@@ -110,8 +110,10 @@ class RequestGuard:
 
     @staticmethod
     def same_origin(origin: str, host_header: str, scope: Scope) -> bool:
-        """Does the page's origin name this server as the request reached it? A Host without a
-        port (a reverse proxy's) matches a page on its scheme's default port (https://name)."""
+        """Does the page's origin name this server as the request reached it? Host and port are
+        compared, not the scheme: one port serves one scheme, and behind a TLS proxy the page is
+        https while the request reaching us is http. A Host without a port (a reverse proxy's)
+        matches a page on its scheme's default port (https://name)."""
         normalized = normalize_origin(origin)
         if normalized is None:
             return False

@@ -97,7 +97,7 @@ export async function mount(el, { match, params }) {
         <a href="${exportPath.gpx}" download>GPX</a> ·
         <a href="${exportPath.geojson}" download>GeoJSON</a></div>
     </div>
-    <section class="panel" id="segments" style="padding:.55rem .8rem"><div class="panel-head" style="margin-bottom:.2rem"><h2 style="font-size:.95rem">${rec.dump_id != null ? "Segments on this board's dump" : "This board's recordings"}</h2><span class="muted hint"></span></div>
+    <section class="panel" id="segments"><div class="panel-head"><h2>${rec.dump_id != null ? "Segments on this board's dump" : "This board's recordings"}</h2><span class="muted hint"></span></div>
       <div class="timeline"></div><div class="timeline-axis"><span></span><div class="seg-legend"></div><span></span></div></section>
     <div class="rec-grid">
       <div class="col">
@@ -105,7 +105,7 @@ export async function mount(el, { match, params }) {
         <section class="chart-panel viewer-panel" id="view3d"><h3>3D view <span class="readout"></span></h3>
           <div class="viewer-frame-wrap"></div>
           <div class="colorbar"><span>trajectory colour: speed</span><span class="vmin"></span><span class="ramp"></span><span class="vmax"></span>
-            <span class="spacer"></span><span>model axes: <b style="color:#d62728">X forward</b>, <b style="color:#2ca02c">Y left</b>, <b style="color:#1f77b4">Z up</b></span></div>
+            <span class="spacer"></span><span>model axes: <b class="axis-x">X forward</b>, <b class="axis-y">Y left</b>, <b class="axis-z">Z up</b></span></div>
           <div class="replay">
             <button type="button" class="play primary" title="Play or pause the replay (space). Hover a chart to look at a moment, click to move the playhead there, drag across a chart to zoom (double-click zooms out).">▶ Play</button>
             <label class="muted">speed <select class="speed">${SPEEDS.map((s) => `<option value="${s}"${s === 10 ? " selected" : ""}>${s}×</option>`).join("")}</select></label>
@@ -486,16 +486,24 @@ async function renderSegments(panel, rec, bands) {
     if (b.x + b.w > limit) b.x = Math.max(0, limit - b.w);
     limit = b.x - 1;
   }
-  strip.innerHTML = boxes
-    .map((b) => segLink(b.r, rec, `left:${(b.x / widthPx) * 100}%;width:${(b.w / widthPx) * 100}%`, b.w))
-    .join("");
+  strip.innerHTML = boxes.map((b) => segLink(b.r, rec, b.w)).join("");
+  // placed through the CSSOM: the page's Content-Security-Policy refuses style attributes in markup
+  strip.querySelectorAll("a.seg").forEach((a, i) => {
+    const b = boxes[i];
+    a.style.left = `${(b.x / widthPx) * 100}%`;
+    a.style.width = `${(b.w / widthPx) * 100}%`;
+    a.style.setProperty("--seg", triggerStyle(b.r.trigger).color);
+  });
   const shown = [...new Set(boxes.map((b) => b.r.trigger))];
   panel.querySelector(".seg-legend").innerHTML = `<span class="muted">trigger:</span> ` + shown
     .map((name) => {
       const st = triggerStyle(name);
-      return `<span class="seg-key" data-trigger="${esc(name)}"><i style="background:${st.color}">${esc(st.letter)}</i> ${esc(st.text)}</span>`;
+      return `<span class="seg-key" data-trigger="${esc(name)}"><i>${esc(st.letter)}</i> ${esc(st.text)}</span>`;
     })
     .join("");
+  panel.querySelectorAll(".seg-legend .seg-key").forEach((key) => {
+    /** @type {HTMLElement} */ (key.querySelector("i")).style.background = triggerStyle(key.getAttribute("data-trigger") || "").color;
+  });
 }
 
 function segmentsHint(panel, bands) {
@@ -509,12 +517,12 @@ function segmentsHint(panel, bands) {
   ].filter(Boolean).join(" · ");
 }
 
-/** @param {Recording} r @param {Recording} rec @param {string} style @param {number} widthPx */
-function segLink(r, rec, style, widthPx) {
+/** @param {Recording} r @param {Recording} rec @param {number} widthPx */
+function segLink(r, rec, widthPx) {
   const st = triggerStyle(r.trigger);
   // the letter always (the legend names it); the duration too where it fits (~7 px a character)
   const label = `${st.letter} · ${duration(r.duration_s)}`;
   const text = widthPx >= label.length * 7 + 12 ? label : st.letter;
   const when = r.start_utc_ms > 0 ? `, from ${utc(r.start_utc_ms)}` : "";
-  return `<a class="seg${r.id === rec.id ? " current" : ""}" data-trigger="${esc(r.trigger)}" data-recording="${r.id}" style="${style};--seg:${st.color}" href="#/recordings/${r.id}" title="Recording ${r.id}: ${esc(st.text)} (${esc(r.trigger)}), ${esc(duration(r.duration_s))}${esc(when)}">${esc(text)}</a>`;
+  return `<a class="seg${r.id === rec.id ? " current" : ""}" data-trigger="${esc(r.trigger)}" data-recording="${r.id}" href="#/recordings/${r.id}" title="Recording ${r.id}: ${esc(st.text)} (${esc(r.trigger)}), ${esc(duration(r.duration_s))}${esc(when)}">${esc(text)}</a>`;
 }

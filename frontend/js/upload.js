@@ -266,5 +266,5 @@ function recordingLinks(recs) {
     })
     .join(" · ");
   const more = recs.length > 12 ? ` and ${recs.length - 12} more in the list below` : "";
-  return `<div style="margin-top:.35rem">Open: ${links}${more}</div>`;
+  return `<div class="open-links">Open: ${links}${more}</div>`;
 }

@@ -105,7 +105,7 @@ def test_upload_to_figures_and_3d_replay(server, client, worker, dump_image, mak
     page.locator("#recordings-table").wait_for()
     serial = str(recs[0]["board_serial"])
     page.select_option('#recordings select[name="board"]', serial)
-    page.wait_for_function(f"location.hash.includes('board={serial}')")
+    page.wait_for_function(f"() => location.hash.includes('board={serial}')")
     assert page.locator("#recordings-table tbody tr").count() == len(recs)
 
     # ---- dropping the same dump again and a CSV: "already there" with a link, and a reason in words
@@ -125,7 +125,7 @@ def test_upload_to_figures_and_3d_replay(server, client, worker, dump_image, mak
     recs = [client.get(f"/api/recordings/{i}").json() for i in dump["recording_ids"]]
     rec_id = max(recs, key=lambda r: r["summary"].get("distance_m") or 0.0)["id"]  # the one that drives
     row.locator(f'.detail a[data-recording="{rec_id}"]').click()
-    page.wait_for_function("window.mrec && window.mrec.recording && window.mrec.recording.id === %d" % rec_id)
+    page.wait_for_function("() => window.mrec && window.mrec.recording && window.mrec.recording.id === %d" % rec_id)
     assert page.url.endswith(f"#/recordings/{rec_id}")
 
     # ---- the three figures hold the points the API serves for the same query
@@ -194,11 +194,11 @@ def test_upload_to_figures_and_3d_replay(server, client, worker, dump_image, mak
     page.mouse.move(box["x"] + box["width"] * 0.2, box["y"] - 40)  # leave the chart: the model follows the playhead
     t_click = page.evaluate("window.mrec.recording.state.t")
     page.keyboard.press("Space")
-    page.wait_for_function("window.mrec.recording.state.playing === true")
-    page.wait_for_function(f"window.mrec.recording.state.t > {t_click} + 1")
+    page.wait_for_function("() => window.mrec.recording.state.playing === true")
+    page.wait_for_function(f"() => window.mrec.recording.state.t > {t_click} + 1")
     wait_until(lambda: session.scene.t_s > t_click + 0.5, "the replay moved the model", page)
     page.keyboard.press("Space")
-    page.wait_for_function("window.mrec.recording.state.playing === false")
+    page.wait_for_function("() => window.mrec.recording.state.playing === false")
 
     # ---- zooming one chart zooms all of them
     page.mouse.move(box["x"] + box["width"] * 0.3, box["y"] + box["height"] * 0.5)
@@ -211,11 +211,11 @@ def test_upload_to_figures_and_3d_replay(server, client, worker, dump_image, mak
     assert scales[0][1] - scales[0][0] < 0.5 * full
 
     # ---- the URL is shareable: a fresh page at it shows the same window and playhead
-    page.wait_for_function("location.hash.includes('from=')")
+    page.wait_for_function("() => location.hash.includes('from=')")
     shared = page.url
     rp2 = make_page(1920, 1080)
     rp2.page.goto(shared)
-    rp2.page.wait_for_function("window.mrec && window.mrec.recording")
+    rp2.page.wait_for_function("() => window.mrec && window.mrec.recording")
     again = rp2.page.evaluate("[window.mrec.recording.charts.speed.scales.x.min, window.mrec.recording.state.t]")
     assert again[0] == pytest.approx(scales[0][0], abs=0.1)
     assert again[1] == pytest.approx(page.evaluate("window.mrec.recording.state.t"), abs=0.1)

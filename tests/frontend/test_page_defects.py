@@ -59,7 +59,7 @@ def site(tmp_path_factory):
 def open_recording(rp, site, rec_id: int):
     page = rp.page
     page.goto(f"{site['server'].url}/#/recordings/{rec_id}")
-    page.wait_for_function("window.mrec && window.mrec.recording && window.mrec.recording.id === %d" % rec_id)
+    page.wait_for_function("() => window.mrec && window.mrec.recording && window.mrec.recording.id === %d" % rec_id)
     return page
 
 
@@ -141,7 +141,7 @@ def test_airspeed_is_shown_only_where_the_board_measures_it(site, make_page):
 
         c.patch(f"/api/boards/{serial}", json={"measures_airspeed": True}).raise_for_status()
         page.reload()
-        page.wait_for_function("window.mrec && window.mrec.recording && window.mrec.recording.id === %d" % rec["id"])
+        page.wait_for_function("() => window.mrec && window.mrec.recording && window.mrec.recording.id === %d" % rec["id"])
         assert speed_series(page) == ["GPS ground speed", "airspeed"]
         assert page.locator("#fig6 .panel-note").count() == 0
     finally:
@@ -164,7 +164,7 @@ def test_the_segments_strip_tells_segments_and_triggers_apart(site, make_page, o
     shock = next(r for r in recs if r["trigger"] == "SHOCK")
     rp = make_page(1280, 800)
     page = open_recording(rp, site, shock["id"])
-    page.wait_for_function(f"document.querySelectorAll('#segments .timeline .seg').length === {len(recs)}")
+    page.wait_for_function(f"() => document.querySelectorAll('#segments .timeline .seg').length === {len(recs)}")
     page.locator("#segments").screenshot(path=str(output_dir / "defects-03-segments-strip-1280x800.png"))
     segs = page.evaluate(SEGMENTS)
     strip = page.locator("#segments .timeline").bounding_box()
@@ -241,10 +241,10 @@ def test_time_ticks_fall_on_round_minutes_and_seconds(site, make_page):
     for width, height in ((1280, 800), (1920, 1080)):
         rp = make_page(width, height)
         page = open_recording(rp, site, longest["id"])
-        page.wait_for_function("Object.values(window.mrec.recording.charts).every((u) => u.axes[0]._splits)")
+        page.wait_for_function("() => Object.values(window.mrec.recording.charts).every((u) => u.axes[0]._splits)")
         assert_round_ticks(page.evaluate(X_SPLITS))
         page.evaluate("window.mrec.recording.group.setZoom(13.3, 47.9)")
-        page.wait_for_function("window.mrec.recording.charts.speed.scales.x.max < 50")
+        page.wait_for_function("() => window.mrec.recording.charts.speed.scales.x.max < 50")
         assert_round_ticks(page.evaluate(X_SPLITS))
         assert rp.errors == []
 
@@ -265,7 +265,7 @@ def test_what_the_first_screen_shows_at_both_window_sizes(site, make_page, outpu
         page = open_recording(rp, site, rec["id"])
         page.frame_locator("#view3d iframe").locator("canvas").first.wait_for()
         page.wait_for_function(
-            f"document.querySelectorAll('#segments .timeline .seg').length === {len(site['recordings'])}"
+            f"() => document.querySelectorAll('#segments .timeline .seg').length === {len(site['recordings'])}"
         )
         # the page fits its charts to the window after the strip is drawn: wait for that to settle
         page.wait_for_function(

@@ -37,7 +37,7 @@ def test_the_idle_3d_view_draws_no_frames_until_something_changes(server, client
     page.goto(f"{server.url}/#/recordings/{rec_id}")
     page.frame_locator("#view3d iframe").locator("canvas").first.wait_for()
     frame = next(f for f in page.frames if "/viewer/" in f.url)
-    frame.wait_for_function("window.__framesRun > 0")  # it draws the scene
+    frame.wait_for_function("() => window.__framesRun > 0")  # it draws the scene
     # idle: a 3 s stretch with no frame at all (before: a frame every second, forever)
     frame.wait_for_function(QUIET_FOR, arg=3000, polling=200)
     before = frame.evaluate("window.__framesRun")
@@ -47,7 +47,7 @@ def test_the_idle_3d_view_draws_no_frames_until_something_changes(server, client
     box = page.locator("#fig7 .u-over").bounding_box()
     page.mouse.move(box["x"] + box["width"] * 0.3, box["y"] + box["height"] / 2)
     page.mouse.move(box["x"] + box["width"] * 0.6, box["y"] + box["height"] / 2, steps=5)
-    frame.wait_for_function(f"window.__framesRun > {before}")
+    frame.wait_for_function(f"() => window.__framesRun > {before}")
     # and it settles again
     frame.wait_for_function(QUIET_FOR, arg=3000, polling=200)
     # orbiting the camera draws too (input in the view)
@@ -57,5 +57,5 @@ def test_the_idle_3d_view_draws_no_frames_until_something_changes(server, client
     page.mouse.down()
     page.mouse.move(canvas["x"] + canvas["width"] / 2 + 60, canvas["y"] + canvas["height"] / 2, steps=6)
     page.mouse.up()
-    frame.wait_for_function(f"window.__framesRun > {settled}")
+    frame.wait_for_function(f"() => window.__framesRun > {settled}")
     assert rp.outside_requests() == [] and rp.errors == []
