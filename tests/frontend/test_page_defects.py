@@ -141,7 +141,9 @@ def test_airspeed_is_shown_only_where_the_board_measures_it(site, make_page):
 
         c.patch(f"/api/boards/{serial}", json={"measures_airspeed": True}).raise_for_status()
         page.reload()
-        page.wait_for_function("() => window.mrec && window.mrec.recording && window.mrec.recording.id === %d" % rec["id"])
+        page.wait_for_function(
+            "() => window.mrec && window.mrec.recording && window.mrec.recording.id === %d" % rec["id"]
+        )
         assert speed_series(page) == ["GPS ground speed", "airspeed"]
         assert page.locator("#fig6 .panel-note").count() == 0
     finally:
