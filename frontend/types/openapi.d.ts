@@ -993,8 +993,6 @@ export interface components {
             ok: boolean;
             /** Schema Version */
             schema_version: number;
-            /** Data Dir */
-            data_dir: string;
             /** Max Upload Bytes */
             max_upload_bytes: number;
             /** Queued Jobs */
