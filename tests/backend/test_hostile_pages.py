@@ -6,13 +6,17 @@ are tests/frontend/test_hostile_pages.py)."""
 
 from __future__ import annotations
 
+import socket
+import subprocess
+import time
+
 import httpx
 import numpy as np
 import pytest
 import websockets.exceptions
 import websockets.sync.client
 from backend_testkit import make_dump
-from server_testkit import ServerThread
+from server_testkit import REPO, ServerThread, mrec_cmd, stop_process
 
 from backend.api.origins import normalize_origin, split_host
 from backend.settings import load_settings
@@ -234,3 +238,35 @@ def test_health_does_not_show_the_data_directory(server, client, settings):
     assert "data_dir" not in body
     assert str(settings.data_dir) not in r.text and str(settings.data_dir.parent) not in r.text
     assert body["disk_free_bytes"] > 0 and "queued_jobs" in body and "workers" in body
+
+
+# --- mrec serve's options ---------------------------------------------------------------------
+
+
+def test_mrec_serve_takes_allowed_hosts_and_origins(tmp_path):
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    args = ["--allowed-host", "lab-pc", "--allowed-origin", "https://mrec.example"]
+    proc = subprocess.Popen(
+        mrec_cmd("serve", "--port", str(port), "--workers", "0", "--data-dir", str(tmp_path / "d"), *args),
+        cwd=REPO,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30) as c:
+            for _ in range(1200):  # a guard against a hang, not a timing requirement
+                assert proc.poll() is None, proc.stderr.read()
+                try:
+                    c.get("/api/health")
+                    break
+                except httpx.TransportError:
+                    time.sleep(0.1)
+            assert c.get("/api/health", headers={"Host": "lab-pc:8000"}).status_code == 200
+            assert c.get("/api/health", headers={"Host": "other-pc"}).status_code == 400
+            assert _upload(c, {"Host": "lab-pc", "Origin": "https://mrec.example"}).status_code in (200, 201)
+            assert _upload(c, {"Origin": "https://other.example"}).status_code == 403
+    finally:
+        assert stop_process(proc) == 0, proc.stderr.read()
