@@ -41,13 +41,18 @@ def _relay_key_required(key: str):
     """While a viser server starts, its WebSocket server (websockets' `serve`, which viser 1.1.1
     calls in its own thread before ViserServer() returns) gets a `process_request` that answers
     403 to any request without `key` in RELAY_KEY_HEADER, then hands over to viser's own (which
-    serves its page over HTTP). viser has no option for this, so the hook wraps the call."""
+    serves its page over HTTP). viser has no option for this, so the hook wraps the call.
+    Yields a list that holds True once the hook was used: a viser that starts its server some
+    other way is refused (fails closed) rather than served without the check."""
     import websockets.asyncio.server as ws_server
 
     original = ws_server.serve
     expected = key.encode()
+    used: list[bool] = []
 
     def serve(handler, *args, process_request=None, **kwargs):
+        used.append(True)
+
         def relay_only(connection, request):
             offered = request.headers.get(RELAY_KEY_HEADER, "").encode("utf-8", "replace")
             if not hmac.compare_digest(offered, expected):
@@ -58,7 +63,7 @@ def _relay_key_required(key: str):
 
     ws_server.serve = serve
     try:
-        yield
+        yield used
     finally:
         ws_server.serve = original
 
@@ -73,8 +78,11 @@ def start_viser_server() -> tuple[viser.ViserServer, str]:
     import viser
 
     key = secrets.token_urlsafe(24)
-    with _STARTING, _relay_key_required(key), contextlib.redirect_stdout(io.StringIO()):
+    with _STARTING, _relay_key_required(key) as hooked, contextlib.redirect_stdout(io.StringIO()):
         server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    if not hooked:
+        _stop_quietly(server)
+        raise RuntimeError(f"viser {viser.__version__} started its server without the relay key check")
     server.gui.configure_theme(show_share_button=False, show_logo=False, control_width="small")
     server.gui.main_panel.minimize()
     server.scene.configure_default_lights(enabled=True, cast_shadow=False)
