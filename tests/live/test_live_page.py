@@ -171,6 +171,14 @@ def test_flash_download_through_a_failed_wait_and_a_resume_in_words(page, server
 
     try:
         page.goto(f"{server.url}/#/live")
+        # a port typed by hand that the administrator has not configured is refused in words ...
+        page.fill("#port-manual", paced.port_path)
+        page.click("#connect-btn")
+        page.wait_for_function(
+            "() => document.querySelector('#live-error').textContent.includes('not an allowed port')"
+        )
+        # ... and connects once it is configured (as `mrec serve --serial-port PORT` does)
+        server.application.settings = server.application.settings.with_serial_port(paced.port_path)
         _connect(page, paced.port_path, typed=True)
         paced.wait_image()
         page.evaluate(WATCH_FLASH)
