@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
+import json
 import os
+import re
 import shutil
 import signal
 import socket
@@ -118,13 +120,21 @@ def test_a_stalled_upload_is_dropped_and_keeps_nothing(settings):
                 + b"\x00" * 50_000
             )
             answer = b""
-            while b"\r\n\r\n" not in answer:  # then nothing more is sent
+            while b"\r\n\r\n" not in answer:  # the head, then its body (Content-Length bytes)
                 chunk = s.recv(65536)
                 if not chunk:
                     break
                 answer += chunk
+            head, _, body = answer.partition(b"\r\n\r\n")
+            length = re.search(rb"(?im)^content-length: *(\d+)", head)
+            assert length, head
+            while len(body) < int(length.group(1)):
+                chunk = s.recv(65536)
+                if not chunk:
+                    break
+                body += chunk
         assert answer.startswith(b"HTTP/1.1 408"), answer[:200]
-        assert b"upload_stalled" in answer or b"Content-Length" in answer
+        assert json.loads(body)["error"]["code"] == "upload_stalled", body
         assert list(settings.tmp_dir.iterdir()) == []
         with httpx.Client(base_url=srv.url) as c:
             assert c.get("/api/dumps").json() == []
