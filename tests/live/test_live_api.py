@@ -279,11 +279,13 @@ def test_connecting_twice_gives_the_same_session_and_disconnect_closes_the_recor
     assert client.get(f"/api/live/sessions/{s['id']}").status_code == 404
 
 
-def test_download_interrupted_by_an_unplug_resumes_where_it_stopped(client, simulated_board, ws, tmp_path):
+def test_download_interrupted_by_an_unplug_resumes_where_it_stopped(server, client, simulated_board, ws, tmp_path):
     from simulator.pty_board import PtyBoard
 
     # paced at 8 Mbaud: the whole chip takes about 5 s, so the unplug lands mid-download
     board = PtyBoard(simulated_board, link_path=tmp_path / "ttyPACED", baud=8_000_000, register=False).start()
+    # configured, as `mrec serve --serial-port PORT` does: a live session opens only allowed ports
+    server.application.settings = server.application.settings.with_serial_port(board.port_path)
     try:
         _download_unplug_replug(client, board, ws)
     finally:
