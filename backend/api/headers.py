@@ -33,7 +33,6 @@ SECURITY_HEADERS = {
     "referrer-policy": "same-origin",
     "x-frame-options": "SAMEORIGIN",  # frame-ancestors for browsers without CSP 2
     "cross-origin-resource-policy": "same-origin",  # no foreign page embeds our answers (script, img)
-    "cross-origin-opener-policy": "same-origin",
 }
 
 
