@@ -127,9 +127,15 @@ export class TimeGroup {
     if (!host) return;
     if (rebuild || host.childElementCount !== this.marks.length) {
       host.innerHTML = this.marks
-        .map((m) => `<div class="event-mark${m.selected ? " selected" : ""}" data-id="${esc(String(m.id))}" style="--sev:${esc(m.color)};--sev-ink:${esc(m.ink || "#fff")}">`
+        .map((m) => `<div class="event-mark${m.selected ? " selected" : ""}" data-id="${esc(String(m.id))}">`
           + `<span class="flag" role="button" tabindex="-1" aria-label="${esc(m.title)}">${esc(m.letter)}</span><span class="tip">${esc(m.title)}</span></div>`)
         .join("");
+      // colours through the CSSOM: the page's Content-Security-Policy refuses style attributes in markup
+      this.marks.forEach((m, i) => {
+        const el = /** @type {HTMLElement} */ (host.children[i]);
+        el.style.setProperty("--sev", m.color);
+        el.style.setProperty("--sev-ink", m.ink || "#fff");
+      });
     }
     const { min, max } = u.scales.x;
     const laneEnds = []; // the x of the last flag in each lane: flags closer than MARK_PX stack down

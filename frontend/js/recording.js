@@ -11,7 +11,7 @@ import { esc, utc, duration, clock, num, latlon, plural } from "./format.js";
 import { TimeGroup, panelChart, traceChart, gridSizes, chartPanel, panelsHtml } from "./charts.js";
 import { PANELS, TRACE, SHOWN_FIELDS, FIELD_CHARTS, formatValue, panelsFor, field, fieldChart } from "./fields.js";
 import { burstChart, burstRow, burstFigures, burstReason } from "./burst_chart.js";
-import { eventMarks, eventListHtml, eventSpan, eventTitle, REPLAY_BEFORE_S, REPLAY_AFTER_S, ZOOM_MARGIN_S } from "./recording_events.js";
+import { eventMarks, eventListHtml, paintSeverities, eventSpan, eventTitle, REPLAY_BEFORE_S, REPLAY_AFTER_S, ZOOM_MARGIN_S } from "./recording_events.js";
 import { Viewer3D } from "./viewer3d.js";
 import { replaceParams } from "./url.js";
 import { boardLabel } from "./fleet.js";
@@ -500,7 +500,9 @@ export async function mount(el, { match, params }) {
   const eventsPanel = /** @type {HTMLElement} */ (el.querySelector("#events"));
   function showEvents() {
     group.setMarks(eventMarks(events, state.event), (mid) => selectEvent(Number(mid)));
-    eventsPanel.querySelector(".event-list").innerHTML = eventListHtml(events, state.event);
+    const list = /** @type {HTMLElement} */ (eventsPanel.querySelector(".event-list"));
+    list.innerHTML = eventListHtml(events, state.event);
+    paintSeverities(list);
     eventsPanel.dataset.count = String(events.length);
   }
   eventsPanel.addEventListener("click", (e) => {

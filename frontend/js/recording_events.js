@@ -89,6 +89,19 @@ export function eventFigures(ev) {
 }
 
 /**
+ * Colour the severity badges of `root` (eventListHtml's) through the CSSOM: the page's
+ * Content-Security-Policy refuses style attributes in markup.
+ * @param {HTMLElement} root
+ */
+export function paintSeverities(root) {
+  root.querySelectorAll("i.sev[data-bg]").forEach((el) => {
+    const i = /** @type {HTMLElement} */ (el);
+    i.style.background = i.dataset.bg || "";
+    i.style.color = i.dataset.ink || "";
+  });
+}
+
+/**
  * The list under the charts: one row per event in time order, a button that selects it.
  * @param {Event[]} events @param {number | null} selectedId
  */
@@ -100,7 +113,7 @@ export function eventListHtml(events, selectedId) {
       const k = kindStyle(ev), s = severityStyle(ev);
       const span = eventSpan(ev);
       return `<tr class="event-row${ev.id === selectedId ? " selected" : ""}" data-event-id="${ev.id}" data-kind="${esc(ev.kind)}" data-severity="${esc(ev.severity)}">
-        <td><button type="button" class="event-go" data-event-id="${ev.id}" title="Go there: cursor, charts and the 3D replay"><i class="sev" style="background:${s.color};color:${s.ink}">${esc(k.letter)}</i> ${esc(k.text)}</button></td>
+        <td><button type="button" class="event-go" data-event-id="${ev.id}" title="Go there: cursor, charts and the 3D replay"><i class="sev" data-bg="${esc(s.color)}" data-ink="${esc(s.ink)}">${esc(k.letter)}</i> ${esc(k.text)}</button></td>
         <td class="mono">${span ? esc(num(span.key, 1)) + " s" : "–"}</td>
         <td>${esc(ev.severity)}</td>
         <td>${esc(ev.label || "")}</td>

@@ -47,7 +47,7 @@ def site(tmp_path_factory):
 def open_recording(rp, site, rec_id: int, query: str = ""):
     page = rp.page
     page.goto(f"{site['server'].url}/#/recordings/{rec_id}{query}")
-    page.wait_for_function("window.mrec && window.mrec.recording && window.mrec.recording.id === %d" % rec_id)
+    page.wait_for_function("() => window.mrec && window.mrec.recording && window.mrec.recording.id === %d" % rec_id)
     return page
 
 
@@ -58,7 +58,7 @@ def test_a_picked_field_chart_draws_the_api_points_and_survives_a_reload(site, m
     page = open_recording(rp, site, rec["id"])
     page.select_option("#field-picker .pick", "acc")
     page.locator("#fc-acc .u-over").wait_for()
-    page.wait_for_function("new URLSearchParams(location.hash.split('?')[1]).get('charts') === 'acc'")
+    page.wait_for_function("() => new URLSearchParams(location.hash.split('?')[1]).get('charts') === 'acc'")
     api = c.get(
         f"/api/recordings/{rec['id']}/series", params={"fields": "acc_x_mps2,acc_y_mps2,acc_z_mps2", "points": 3000}
     ).json()
@@ -74,7 +74,7 @@ def test_a_picked_field_chart_draws_the_api_points_and_survives_a_reload(site, m
     # a second chart, then the link: both come back in the order picked
     page.select_option("#field-picker .pick", "temp")
     page.locator("#fc-temp .u-over").wait_for()
-    page.wait_for_function("new URLSearchParams(location.hash.split('?')[1]).get('charts') === 'acc,temp'")
+    page.wait_for_function("() => new URLSearchParams(location.hash.split('?')[1]).get('charts') === 'acc,temp'")
     # zooming moves the picked charts with the others
     page.evaluate("window.mrec.recording.group.setZoom(2, 12)")
     x = page.evaluate(
@@ -93,7 +93,7 @@ def test_a_picked_field_chart_draws_the_api_points_and_survives_a_reload(site, m
     # the chosen ones are not offered twice; removing one takes it out of the link
     assert page.locator("#field-picker option[value=acc]").is_disabled()
     page.locator("#fc-acc .chart-close").click()
-    page.wait_for_function("new URLSearchParams(location.hash.split('?')[1]).get('charts') === 'temp'")
+    page.wait_for_function("() => new URLSearchParams(location.hash.split('?')[1]).get('charts') === 'temp'")
     assert page.locator("#fc-acc").count() == 0 and page.evaluate("window.mrec.recording.group.charts.length") == 5
     assert rp.outside_requests() == [] and rp.errors == []
 
@@ -115,7 +115,7 @@ def test_the_burst_chart_shows_the_bursts_samples_in_g_and_mps2(site, make_page,
     assert float(row.get_attribute("data-t")) == pytest.approx(t_trigger)
     row.click()
     view = page.locator("#bursts .burst-view")
-    page.wait_for_function("document.querySelector('#bursts .burst-view').dataset.state === 'shown'")
+    page.wait_for_function("() => document.querySelector('#bursts .burst-view').dataset.state === 'shown'")
     samples = c.get(f"/api/dumps/{rec['dump_id']}/bursts/{info['segment_index']}/{info['burst_index']}").json()
     data = page.evaluate("window.mrec.recording.burstChart.u.data")
     assert data[0] == samples["t_ms"]
@@ -142,7 +142,7 @@ def test_the_burst_chart_shows_the_bursts_samples_in_g_and_mps2(site, make_page,
         assert row.locator(".badge.sat").count() == 1
     page.screenshot(path=str(output_dir / "review-02-burst-g-1280x800.png"), full_page=True)
     # events close together (two shocks in one second here) keep their flags apart, each hoverable
-    page.wait_for_function("document.querySelector('#events').dataset.count !== undefined")
+    page.wait_for_function("() => document.querySelector('#events').dataset.count !== undefined")
     flags = [
         page.locator("#fig7 .event-mark .flag").nth(i).bounding_box()
         for i in range(page.locator("#fig7 .event-mark .flag").count())
@@ -158,7 +158,7 @@ def test_the_burst_chart_shows_the_bursts_samples_in_g_and_mps2(site, make_page,
             assert apart, (a, b)
     # m/s^2: the same samples times g0
     view.locator("input[value=mps2]").check()
-    page.wait_for_function("document.querySelector('#bursts .burst-host').dataset.unit === 'mps2'")
+    page.wait_for_function("() => document.querySelector('#bursts .burst-host').dataset.unit === 'mps2'")
     scaled = page.evaluate("window.mrec.recording.burstChart.u.data")
     k = xyz[2]
     for i in range(0, len(samples["t_ms"]), 23):
@@ -171,7 +171,7 @@ def test_the_burst_chart_shows_the_bursts_samples_in_g_and_mps2(site, make_page,
     # the link opens the same burst
     page.wait_for_function(f"location.hash.includes('burst={info['burst_index']}')")
     page.reload()
-    page.wait_for_function("document.querySelector('#bursts .burst-view').dataset.state === 'shown'")
+    page.wait_for_function("() => document.querySelector('#bursts .burst-view').dataset.state === 'shown'")
     assert page.evaluate("window.mrec.recording.burstChart.u.data[0]") == samples["t_ms"]
     assert rp.outside_requests() == [] and rp.errors == []
 
