@@ -25,17 +25,17 @@ from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match, Route
 
-from backend.api import boards, bursts, dumps, health, jobs, live, recordings, viewer
+from backend.api import accounts, boards, bursts, dumps, health, jobs, live, recordings, viewer
 from backend.api.schemas import add_message_schemas
 from backend.application import Application
 from backend.errors import ServiceError, disk_full_error, storage_full
-from backend.permissions import Actor, Policy, allow_all
+from backend.permissions import Actor, Policy
 from backend.settings import Settings
 from backend.usecases import service
 
 log = logging.getLogger("mrec.app")
 
-ROUTERS = [health, boards, dumps, bursts, recordings, jobs, viewer, live]
+ROUTERS = [health, accounts, boards, dumps, bursts, recordings, jobs, viewer, live]
 
 
 def _answer_unrouted(app: FastAPI, routes: list) -> None:
@@ -59,7 +59,7 @@ def _answer_unrouted(app: FastAPI, routes: list) -> None:
             )
         raise StarletteHTTPException(404, f"no such endpoint: {request.url.path}")
 
-    for prefix in ("/api", "/viewer"):
+    for prefix in ("/api", "/viewer", "/share"):
         app.add_api_route(
             f"{prefix}/{{rest:path}}", unrouted, methods=list(_METHODS), include_in_schema=False, name="unrouted"
         )
@@ -68,7 +68,7 @@ def _answer_unrouted(app: FastAPI, routes: list) -> None:
 _METHODS = "GET HEAD POST PUT PATCH DELETE OPTIONS TRACE".split()
 
 
-def create_app(settings: Settings, *, policy: Policy = allow_all) -> FastAPI:
+def create_app(settings: Settings, *, policy: Policy | None = None) -> FastAPI:
     application = Application(settings, policy=policy)
 
     @contextlib.asynccontextmanager

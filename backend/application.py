@@ -17,7 +17,7 @@ from typing import Any
 
 from backend.live.manager import LiveManager
 from backend.live.services import LiveServices
-from backend.permissions import Permissions, Policy, allow_all
+from backend.permissions import FleetPolicy, Permissions, Policy
 from backend.settings import Settings
 from backend.store import JobQueue, SqliteStore, Store
 from backend.viewer.sessions import ViewerHub
@@ -28,13 +28,14 @@ class Application:
         self,
         settings: Settings,
         *,
-        policy: Policy = allow_all,
+        policy: Policy | None = None,
         store: Store | None = None,
         link_factory: Callable[[str], Any] | None = None,
     ):
+        """`policy`: FleetPolicy on this store's fleets and roles unless a test gives another."""
         self.settings = settings
-        self.permissions = Permissions(policy)
         self.store: Store = store if store is not None else SqliteStore(settings)
+        self.permissions = Permissions(policy if policy is not None else FleetPolicy(self.store.accounts.fleet_of))
         self.viewer_hub = ViewerHub()
         self.live = LiveManager(LiveServices(self), link_factory=link_factory)
 

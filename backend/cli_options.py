@@ -28,12 +28,12 @@ def settings_from(data_dir: Path | None, **overrides) -> Settings:
 
 
 def policy_of(ctx: typer.Context | None):
-    """The permission policy for this run: allow_all, unless the caller of the CLI passed one in
-    the context object (`app(obj={"policy": deny_all})`, as the permission test does)."""
-    from backend.permissions import allow_all
+    """The permission policy for this run: the application's FleetPolicy (None; the CLI itself
+    acts as Actor.cli(), with every right on its data directory), unless the caller of the CLI
+    passed one in the context object (`app(obj={"policy": deny_all})`, as the permission test does)."""
 
     obj = ctx.obj if ctx is not None and isinstance(ctx.obj, dict) else {}
-    return obj.get("policy", allow_all)
+    return obj.get("policy")
 
 
 def open_application(settings: Settings, ctx: typer.Context | None = None):

@@ -34,6 +34,12 @@ class BadRequest(ServiceError):
     status, code = 400, "bad_request"
 
 
+class Unauthorized(ServiceError):
+    """No credentials, or ones that are not (or no longer) valid: sign in first."""
+
+    status, code = 401, "unauthorized"
+
+
 class Forbidden(ServiceError):
     status, code = 403, "forbidden"
 
@@ -44,6 +50,12 @@ class NotFound(ServiceError, LookupError):
 
 class Conflict(ServiceError):
     status, code = 409, "conflict"
+
+
+class TooManyRequests(ServiceError):
+    """Too many failed sign-ins for an account or from one address: wait `retry_after_s`."""
+
+    status, code = 429, "too_many_requests"
 
 
 class TooLarge(ServiceError, ValueError):

@@ -27,11 +27,11 @@ def fail(message: str, code: int) -> typer.Exit:
 
 
 def exit_code_for(exc: ServiceError) -> int:
-    if exc.status == 403:
+    if exc.status in (401, 403):
         return EXIT_DENIED
     if exc.status == 404:
         return EXIT_NOT_FOUND
-    if exc.status in (400, 413, 415, 422):
+    if exc.status in (400, 409, 413, 415, 422):
         return EXIT_BAD_INPUT
     return EXIT_IO
 

@@ -4,9 +4,12 @@
     permissions.require(actor, "dump.upload", Resource("board", 4101))  # or raise Forbidden (403)
 
 Every use case (backend/usecases/) calls `require` before it reads or changes anything. The
-policy answers yes for now: there are no accounts yet, and the service binds 127.0.0.1. The
-accounts issue replaces `allow_all` with a policy that reads the actor's roles; nothing else
-changes. Tests inject `deny_all` to prove that every use case asks.
+application's policy is `FleetPolicy` (docs/security.md): a person or an API token acts in the
+fleets they are a member of, with their role there (viewer < operator < admin, `ROLE_ACTIONS`);
+a resource of a fleet they are not a member of answers NotFound (404), not Forbidden, so ids
+do not leak. A share link reads the one recording or dump it names. The command line, the
+workers and the service itself run with the rights of whoever can open the data directory:
+all of them. Tests inject `deny_all` to prove that every use case asks.
 """
 
 from __future__ import annotations
@@ -15,7 +18,7 @@ import getpass
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from backend.errors import Forbidden
+from backend.errors import Forbidden, NotFound, Unauthorized
 
 # Every action a use case asks about, so that a policy can be written against a closed list.
 ACTIONS: dict[str, str] = {
@@ -35,17 +38,75 @@ ACTIONS: dict[str, str] = {
     "live.read": "list serial ports and live sessions, watch their messages",
     "live.control": "connect or disconnect a board, start or stop its stream",
     "viewer.open": "open, move and close a 3D view of a recording",
+    "account.sign_in": "sign in or out, and see who one is signed in as",
+    "dump.delete": "delete a dump with its recordings, jobs and raw bytes",
+    "fleet.read": "list the fleets one is a member of",
+    "fleet.manage": "create a fleet, add, change or remove its members, move a board into it",
+    "user.manage": "add, remove or set the password of a user account",
+    "token.manage": "create, list and revoke a fleet's API tokens",
+    "share.create": "make a read-only share link for a recording or dump",
+    "share.manage": "list and revoke a fleet's share links",
+    "audit.read": "read a fleet's audit log",
 }
+
+ROLES = ("viewer", "operator", "admin")  # each can do what the one before it can
+# What each role adds in its fleet (issue 10.1): viewer reads, exports and reports; operator
+# uploads, runs live sessions and flash downloads, calibrates; admin edits boards, deletes
+# dumps, manages members, tokens, share links, and reads the audit log.
+ROLE_ACTIONS: dict[str, frozenset[str]] = {
+    "viewer": frozenset(
+        {"board.read", "dump.read", "recording.read", "job.read", "live.read", "viewer.open", "fleet.read"}
+    ),
+    "operator": frozenset(
+        {"dump.upload", "dump.reprocess", "live.control", "board.download_flash", "recording.record"}
+        | {"board.calibrate", "share.create"}
+    ),
+    "admin": frozenset({"board.edit", "dump.delete", "fleet.manage", "token.manage", "share.manage", "audit.read"}),
+}
+# Not given by any fleet role: the service's own work, and accounts of the whole installation.
+TRUSTED_ONLY = frozenset({"service.maintain", "job.process", "user.manage"})
+ANYONE = frozenset({"service.health", "account.sign_in"})
+TRUSTED_KINDS = frozenset({"cli", "system", "worker"})
+# Resource kinds that belong to a fleet (resolved through the store); the others (serial
+# ports, live sessions, 3D views, rejected uploads) need the role in some fleet.
+FLEET_KINDS = frozenset({"board", "dump", "recording", "job", "fleet"})
+# A share link reads its recording (or dump) and opens its 3D view, nothing else.
+SHARE_ACTIONS = frozenset({"recording.read", "dump.read", "viewer.open"})
+
+
+def actions_of(role: str) -> frozenset[str]:
+    """Everything a role may do in its fleet (its own actions and those of the roles below)."""
+    out: frozenset[str] = frozenset()
+    for r in ROLES[: ROLES.index(role) + 1]:
+        out |= ROLE_ACTIONS[r]
+    return out
 
 
 @dataclass(frozen=True)
 class Actor:
-    """Who asks: `kind` is anonymous (a browser, until there are accounts), cli (a person at the
-    command line), worker or system (the service itself); `id` names them."""
+    """Who asks: `kind` is anonymous (a browser not signed in), user (signed in), token (an API
+    token), share (a share link), cli (a person at the command line), worker or system (the
+    service itself); `id` names them. `fleet_roles` are (fleet id, role) pairs; `shared` the
+    (kind, id) pairs a share link reads."""
 
     id: str
     kind: str = "anonymous"
     roles: frozenset[str] = field(default_factory=frozenset)
+    fleet_roles: tuple[tuple[int, str], ...] = ()
+    shared: frozenset[tuple[str, int]] = frozenset()
+    user_id: int | None = None
+
+    @property
+    def trusted(self) -> bool:
+        """The command line, a worker or the service: whoever can open the data directory."""
+        return self.kind in TRUSTED_KINDS
+
+    def role_in(self, fleet_id: int) -> str | None:
+        return dict(self.fleet_roles).get(fleet_id)
+
+    def fleets_for(self, action: str) -> list[int]:
+        """The fleets in which this actor's role allows `action`, lowest id first."""
+        return sorted(f for f, role in self.fleet_roles if action in actions_of(role))
 
     @classmethod
     def anonymous(cls) -> Actor:
@@ -84,6 +145,43 @@ def deny_all(actor: Actor, action: str, resource: Resource) -> bool:
     return False
 
 
+class FleetPolicy:
+    """The roles of the actor in the fleet of the resource. `fleet_of(kind, id)` is the store's
+    lookup (None: no such resource, or a kind without a fleet)."""
+
+    def __init__(self, fleet_of: Callable[[str, int | str], int | None]):
+        self.fleet_of = fleet_of
+
+    def __call__(self, actor: Actor, action: str, resource: Resource) -> bool:
+        if action in ANYONE or actor.trusted:
+            return True
+        if action in TRUSTED_ONLY:
+            return False
+        if actor.kind == "share":
+            return action in SHARE_ACTIONS and (resource.kind == "viewer" or self._shared(actor, resource))
+        fleets = actor.fleets_for(action)
+        if resource.id is None or resource.kind not in FLEET_KINDS:
+            return bool(fleets)  # a collection (filtered by `fleets`) or a fleet-less resource
+        fleet = self.fleet_of(resource.kind, resource.id)
+        return bool(fleets) if fleet is None else fleet in fleets  # None: it does not exist (404 follows)
+
+    def _shared(self, actor: Actor, resource: Resource) -> bool:
+        try:
+            return (resource.kind, int(resource.id)) in actor.shared
+        except (TypeError, ValueError):
+            return False
+
+    def hides(self, actor: Actor, resource: Resource) -> bool:
+        """Is the resource in a fleet the actor is no member of (or outside their share link)?
+        Then it is answered as not found."""
+        if actor.trusted or resource.id is None or resource.kind not in FLEET_KINDS:
+            return False
+        if actor.kind == "share":
+            return not self._shared(actor, resource)
+        fleet = self.fleet_of(resource.kind, resource.id)
+        return fleet is not None and actor.role_in(fleet) is None
+
+
 class Permissions:
     """The application's permission check, with its policy."""
 
@@ -96,7 +194,28 @@ class Permissions:
         return bool(self.policy(actor, action, resource))
 
     def require(self, actor: Actor, action: str, resource: Resource) -> None:
-        """Return if allowed, else raise Forbidden (answered 403, or the CLI's exit code for it)."""
+        """Return if allowed, else raise Forbidden (answered 403, or the CLI's exit code for it),
+        or NotFound for a resource in a fleet the actor is no member of."""
         if not self.allowed(actor, action, resource):
             what = resource.kind if resource.id is None else f"{resource.kind} {resource.id}"
+            if actor.kind == "anonymous":
+                raise Unauthorized("sign in first (or send an API token)", action=action)
+            hides = getattr(self.policy, "hides", None)
+            if hides is not None and hides(actor, resource):
+                raise NotFound(f"no {what}")
             raise Forbidden(f"{actor.id} may not {ACTIONS[action]} ({action} on {what})", action=action, resource=what)
+
+    def fleets(self, actor: Actor, action: str) -> list[int] | None:
+        """The fleets whose resources a list for `action` shows: None for all of them (a trusted
+        actor, or a policy without fleets), else the actor's fleets where their role allows it."""
+        if not isinstance(self.policy, FleetPolicy) or actor.trusted:
+            return None
+        if actor.kind == "share":
+            return []
+        return actor.fleets_for(action)
+
+    def home_fleet(self, actor: Actor, action: str) -> int | None:
+        """The fleet a new board or dump of this actor joins: their first fleet where `action`
+        is allowed (None: the default fleet, for a trusted actor)."""
+        fleets = self.fleets(actor, action)
+        return fleets[0] if fleets else None

@@ -43,6 +43,8 @@ class Settings:
     rejected_max_bytes: int = DEFAULT_REJECTED_MAX_BYTES  # rejected/ is pruned, oldest first, to this size
     rejected_max_age_days: float = DEFAULT_REJECTED_MAX_AGE_DAYS  # and of anything older than this
     serial_ports: tuple[str, ...] = ()  # configured ports shown beside the detected ones
+    session_days: float = 14.0  # a sign-in lasts this long
+    secure_cookies: bool = False  # always mark the session cookie Secure (behind a TLS proxy); HTTPS requests always do
     frontend_dir: Path = field(default=_REPO_FRONTEND)
 
     @property
@@ -96,6 +98,16 @@ def _read_file(path: Path) -> dict:
     return data
 
 
+def _flag(value) -> bool:
+    if isinstance(value, bool):
+        return value
+    if str(value).strip().lower() in ("1", "true", "yes", "on"):
+        return True
+    if str(value).strip().lower() in ("0", "false", "no", "off", ""):
+        return False
+    raise ValueError(f"not a yes/no setting: {value!r}")
+
+
 def load_settings(data_dir: str | os.PathLike | None = None, **overrides) -> Settings:
     """Settings for one process. Keyword overrides (from command-line options) win over
     the environment, which wins over settings.json, which wins over the defaults."""
@@ -133,5 +145,7 @@ def load_settings(data_dir: str | os.PathLike | None = None, **overrides) -> Set
             "rejected_max_age_days", "MREC_REJECTED_MAX_AGE_DAYS", float, DEFAULT_REJECTED_MAX_AGE_DAYS
         ),
         serial_ports=tuple(dict.fromkeys(ports)),
+        session_days=pick("session_days", "MREC_SESSION_DAYS", float, 14.0),
+        secure_cookies=pick("secure_cookies", "MREC_SECURE_COOKIES", _flag, False),
         frontend_dir=Path(pick("frontend_dir", "MREC_FRONTEND_DIR", str, str(_REPO_FRONTEND))),
     )

@@ -65,7 +65,5 @@ def server(settings):
 
 @pytest.fixture
 def client(server):
-    import httpx
-
-    with httpx.Client(base_url=server.url, timeout=60) as c:
+    with server.client() as c:  # signed in as an admin of fleet 1 (server_testkit.ServerThread)
         yield c

@@ -34,15 +34,38 @@ def stop_process(proc: subprocess.Popen, sig: int = signal.SIGTERM, patience_s: 
     return proc.returncode
 
 
+ADMIN = "admin"  # the test kits' signed-in user: an admin of fleet 1 ("default")
+
+
+def admin_session(settings, name: str = ADMIN, fleet_id: int = 1) -> dict[str, str]:
+    """The cookies of a signed-in admin of the fleet (created without a password if missing),
+    made through the use cases as the command line would (its own Application, the default
+    policy: a test server may run with deny_all)."""
+    from backend.api.common import SESSION_COOKIE
+    from backend.application import Application
+    from backend.permissions import Actor
+    from backend.usecases import accounts
+
+    application = Application(settings)
+    try:
+        accounts.ensure_admin(application, Actor.cli(), name, fleet_id)
+        return {SESSION_COOKIE: accounts.open_session(application, Actor.cli(), name)}
+    finally:
+        application.close()
+
+
 class ServerThread:
     """uvicorn serving create_app(settings) from a thread of this process (so a test can reach
-    the app's state), on a 127.0.0.1 socket bound before start (no port race)."""
+    the app's state), on a 127.0.0.1 socket bound before start (no port race). `cookies` sign
+    its requests in as an admin of fleet 1 (`client()` and `ws_headers` carry them); with
+    signed_in=False there are none."""
 
-    def __init__(self, settings, **create_app_options):
+    def __init__(self, settings, *, signed_in: bool = True, **create_app_options):
         from backend.app import create_app
 
         self.settings = settings
         self.app = create_app(settings, **create_app_options)
+        self.cookies: dict[str, str] = admin_session(settings) if signed_in else {}
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         self.sock.bind(("127.0.0.1", 0))
@@ -68,6 +91,21 @@ class ServerThread:
         self.server.should_exit = True
         self.thread.join(30)
         self.sock.close()
+
+    def client(self, timeout_s: float = 60, **options):
+        """An httpx client of this server, signed in as the kit's admin."""
+        import httpx
+
+        return httpx.Client(base_url=self.url, timeout=timeout_s, cookies=self.cookies, **options)
+
+    @property
+    def ws_headers(self) -> dict[str, str]:
+        """Headers that sign a WebSocket handshake in (websockets' `additional_headers`)."""
+        return {"Cookie": "; ".join(f"{k}={v}" for k, v in self.cookies.items())} if self.cookies else {}
+
+    def browser_cookies(self) -> list[dict]:
+        """The cookies for a Playwright context (`context.add_cookies`)."""
+        return [{"name": k, "value": v, "url": self.url} for k, v in self.cookies.items()]
 
     @property
     def application(self):

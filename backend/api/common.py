@@ -18,8 +18,9 @@ from pydantic import BaseModel, StringConstraints
 from starlette.requests import HTTPConnection
 
 from backend.application import Application
-from backend.errors import ServiceError
+from backend.errors import ServiceError, Unauthorized
 from backend.permissions import Actor
+from backend.usecases import accounts
 
 # An id or serial in a path or query: SQLite integers are 64-bit, so a larger number is
 # refused as invalid (422) instead of failing in the database driver (a 500).
@@ -61,6 +62,7 @@ class ApiError(ServiceError):
 
 ERRORS = {
     400: {"model": ErrorResponse},
+    401: {"model": ErrorResponse},
     403: {"model": ErrorResponse},
     404: {"model": ErrorResponse},
     422: {"model": ErrorResponse},
@@ -72,9 +74,33 @@ def get_application(conn: HTTPConnection) -> Application:
     return conn.app.state.application
 
 
+SESSION_COOKIE = "mrec_session"  # a signed-in user's session (HttpOnly, SameSite=Lax)
+SHARE_COOKIE = "mrec_share"  # a share link's reader (set by /share/SECRET)
+
+
 def get_actor(conn: HTTPConnection) -> Actor:
-    """Who sends this request. Anonymous until there are accounts (the accounts issue reads a
-    session here); the permission check (backend/permissions.py) decides what they may do."""
+    """Who sends this request: an API token (`Authorization: Bearer mrec_...`), else the
+    signed-in user of the session cookie, else a share link's reader, else anonymous. A token
+    that is unknown or revoked is refused here (401); a stale cookie is just no sign-in. The
+    permission check (backend/permissions.py) decides what each may do."""
+    app = get_application(conn)
+    authorization = conn.headers.get("authorization")
+    if authorization:
+        scheme, _, token = authorization.partition(" ")
+        actor = accounts.actor_of_token(app, token.strip()) if scheme.lower() == "bearer" else None
+        if actor is None:
+            raise Unauthorized("this API token is unknown or was revoked", code="bad_token")
+        return actor
+    secret = conn.cookies.get(SESSION_COOKIE)
+    if secret:
+        actor = accounts.actor_of_session(app, secret)
+        if actor is not None:
+            return actor
+    secret = conn.cookies.get(SHARE_COOKIE)
+    if secret:
+        actor = accounts.actor_of_share(app, secret)
+        if actor is not None:
+            return actor
     return Actor.anonymous()
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import asyncio
 from collections.abc import AsyncIterator
 
-from fastapi import APIRouter, Query, Request
+from fastapi import APIRouter, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, JSONResponse
 from pydantic import BaseModel
@@ -252,6 +252,14 @@ def list_rejected(app: App, actor: Caller) -> list[Rejected]:
 @router.get("/{dump_id}", response_model=Dump)
 def get_dump(dump_id: SqlInt, app: App, actor: Caller) -> Dump:
     return dump_model(dumps.get_dump(app, actor, dump_id))
+
+
+@router.delete("/{dump_id}", status_code=204, responses={409: ERRORS[404]})
+def delete_dump(dump_id: SqlInt, app: App, actor: Caller) -> Response:
+    """Delete the dump with its recordings, jobs and raw bytes (an admin of its fleet; audited).
+    A dump being fused right now is 409: try again when its job has ended."""
+    dumps.delete_dump(app, actor, dump_id)
+    return Response(status_code=204)
 
 
 @router.get("/{dump_id}/raw", response_class=FileResponse)

@@ -10,7 +10,7 @@ from pydantic import BaseModel, Field
 from backend.api.common import ERRORS, App, Caller
 from backend.usecases import service
 
-router = APIRouter(prefix="/api", tags=["health"], responses={403: ERRORS[403]})
+router = APIRouter(prefix="/api", tags=["health"], responses={401: ERRORS[401], 403: ERRORS[403]})
 
 
 class WorkerInfo(BaseModel):

@@ -24,7 +24,7 @@ from pydantic import BaseModel, Field
 from starlette.websockets import WebSocketState
 
 from backend.api.common import ERRORS, App, Caller, SqlInt, get_actor, get_application, until_first_returns
-from backend.errors import Forbidden, NotFound
+from backend.errors import ServiceError
 from backend.usecases import viewer
 from backend.viewer.client import client_page
 
@@ -32,6 +32,7 @@ router = APIRouter(tags=["viewer"], responses=ERRORS)  # every error in the one 
 
 CLOSE_UNKNOWN_SESSION = 4404  # WebSocket close code: no such viewer session
 CLOSE_FORBIDDEN = 4403  # WebSocket close code: the permission check refused
+CLOSE_UNAUTHORIZED = 4401  # WebSocket close code: no credentials (sign in first)
 
 
 class SessionRequest(BaseModel):
@@ -112,10 +113,12 @@ async def _view_or_refuse(ws: WebSocket, token: str):
     reason (no such session: 4404; refused: 4403), so a client can tell why."""
     try:
         return viewer.get_view(get_application(ws), get_actor(ws), token)
-    except (NotFound, Forbidden) as exc:
+    except ServiceError as exc:
         await ws.accept()
-        code = CLOSE_FORBIDDEN if isinstance(exc, Forbidden) else CLOSE_UNKNOWN_SESSION
-        reason = "not allowed" if code == CLOSE_FORBIDDEN else "no such viewer session (closed after being idle?)"
+        code = {403: CLOSE_FORBIDDEN, 401: CLOSE_UNAUTHORIZED}.get(exc.status, CLOSE_UNKNOWN_SESSION)
+        reason = {CLOSE_FORBIDDEN: "not allowed", CLOSE_UNAUTHORIZED: "sign in first"}.get(
+            code, "no such viewer session (closed after being idle?)"
+        )
         await ws.close(code=code, reason=reason)
         return None
 

@@ -9,13 +9,14 @@ so that another store (PostgreSQL) can be added without touching them.
 """
 
 from backend.store.db import connect, open_db
-from backend.store.interface import Boards, Dumps, JobQueue, Recordings, Store, Workers
+from backend.store.interface import Accounts, Boards, Dumps, JobQueue, Recordings, Store, Workers
 from backend.store.jobs import LeaseLost
 from backend.store.recordings import SegmentResult, summarise
 from backend.store.samples import COLUMN_DTYPES, UnknownField
 from backend.store.sqlite import SqliteStore
 
 __all__ = [
+    "Accounts",
     "Boards",
     "COLUMN_DTYPES",
     "Dumps",

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Collection, Iterable
 
 from backend.errors import NotFound
-from backend.store.db import Repository, utc_now_iso
+from backend.store.db import Repository, in_fleets, utc_now_iso
 
 _SUMMARY = """
-    SELECT b.*,
+    SELECT b.*, (SELECT f.name FROM fleets f WHERE f.id = b.fleet_id) AS fleet,
            c.version AS calibration_version,
            (SELECT COUNT(*) FROM recordings r WHERE r.board_id = b.id) AS n_recordings,
            (SELECT COUNT(*) FROM dumps d WHERE d.board_id = b.id) AS n_dumps,
@@ -22,13 +22,14 @@ _SUMMARY = """
 
 
 class SqliteBoards(Repository):
-    def get_or_create(self, serial: int) -> dict:
-        """The board with this serial, created on first sight (a dump or a live connection)."""
+    def get_or_create(self, serial: int, fleet_id: int | None = None) -> dict:
+        """The board with this serial, created on first sight (a dump or a live connection) in
+        `fleet_id` (the uploader's; fleet 1 when None). A board that exists keeps its fleet."""
         now = utc_now_iso()
         self._db.execute(
-            "INSERT INTO boards (serial, name, created_at, last_seen_at) VALUES (?, ?, ?, ?) "
+            "INSERT INTO boards (serial, name, created_at, last_seen_at, fleet_id) VALUES (?, ?, ?, ?, ?) "
             "ON CONFLICT(serial) DO UPDATE SET last_seen_at = excluded.last_seen_at",
-            [int(serial), f"board {int(serial)}", now, now],
+            [int(serial), f"board {int(serial)}", now, now, 1 if fleet_id is None else int(fleet_id)],
         )
         return self.get(serial)
 
@@ -49,12 +50,13 @@ class SqliteBoards(Repository):
             for r in self._db.query(f"SELECT id, serial FROM boards WHERE serial IN ({marks})", serials)
         }
 
-    def summaries(self, serial: int | None = None) -> list[dict]:
-        """Every board (or the one with `serial`) with what the fleet view shows: last dump,
-        calibration version, counts."""
+    def summaries(self, serial: int | None = None, fleet_ids: Collection[int] | None = None) -> list[dict]:
+        """Every board (or the one with `serial`; with `fleet_ids`, of those fleets only) with
+        what the fleet view shows: last dump, calibration version, counts."""
+        where, params = in_fleets("b.fleet_id", fleet_ids)
         if serial is None:
-            return list(self._db.query(_SUMMARY + " ORDER BY b.serial"))
-        return list(self._db.query(_SUMMARY + " WHERE b.serial = ?", [int(serial)]))
+            return list(self._db.query(f"{_SUMMARY} WHERE {where} ORDER BY b.serial", params))
+        return list(self._db.query(f"{_SUMMARY} WHERE b.serial = ? AND {where}", [int(serial), *params]))
 
     def update(
         self, serial: int, name: str | None = None, notes: str | None = None, measures_airspeed: bool | None = None

@@ -14,7 +14,7 @@ import contextlib
 import sqlite3
 import threading
 import weakref
-from collections.abc import Iterator
+from collections.abc import Collection, Iterator
 from pathlib import Path
 
 import sqlite_utils
@@ -127,3 +127,13 @@ class Repository:
     @property
     def _db(self) -> sqlite_utils.Database:
         return self._connections.get()
+
+
+def in_fleets(column: str, fleet_ids: Collection[int] | None) -> tuple[str, list[int]]:
+    """A WHERE clause keeping rows of those fleets (every row when None, none when empty)."""
+    if fleet_ids is None:
+        return "1", []
+    ids = sorted({int(f) for f in fleet_ids})
+    if not ids:
+        return "0", []
+    return f"{column} IN ({', '.join('?' for _ in ids)})", ids

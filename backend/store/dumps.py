@@ -11,11 +11,12 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+from collections.abc import Collection
 from pathlib import Path
 
-from backend.errors import NotFound
+from backend.errors import Conflict, NotFound
 from backend.settings import Settings
-from backend.store.db import Connections, Repository, utc_now_iso
+from backend.store.db import Connections, Repository, in_fleets, utc_now_iso
 from backend.store.jobs import SqliteJobs
 
 # A dump row as the use cases see it: its board's serial and its recordings' ids with it.
@@ -63,11 +64,17 @@ class SqliteDumps(Repository):
             raise NotFound(f"no dump {dump_id}")
         return row
 
-    def list(self, board_serial: int | None = None, limit: int = 1000, offset: int = 0) -> list[dict]:
-        where, params = "", []
+    def list(
+        self,
+        board_serial: int | None = None,
+        limit: int = 1000,
+        offset: int = 0,
+        fleet_ids: Collection[int] | None = None,
+    ) -> list[dict]:
+        where, params = in_fleets("d.fleet_id", fleet_ids)
         if board_serial is not None:
-            where, params = "WHERE b.serial = ?", [int(board_serial)]
-        sql = f"{_SELECT} {where} ORDER BY d.received_at DESC, d.id DESC LIMIT ? OFFSET ?"
+            where, params = f"{where} AND b.serial = ?", [*params, int(board_serial)]
+        sql = f"{_SELECT} WHERE {where} ORDER BY d.received_at DESC, d.id DESC LIMIT ? OFFSET ?"
         return [_row(r) for r in self._db.query(sql, [*params, limit, offset])]
 
     def ids_of_board(self, board_id: int) -> list[int]:
@@ -90,8 +97,10 @@ class SqliteDumps(Repository):
         board_id: int | None,
         parse_report: dict,
         reason: str = "upload",
+        fleet_id: int = 1,
     ) -> tuple[dict, dict, bool]:
-        """Keep the file and its row and queue its fusion job, all or nothing.
+        """Keep the file and its row (in `fleet_id`: its board's, or the uploader's when it names
+        no board) and queue its fusion job, all or nothing.
 
         Returns (dump, job, created). Same bytes as an earlier dump: that dump and its
         latest job, created False, nothing changed.
@@ -106,8 +115,8 @@ class SqliteDumps(Repository):
                     job = self._jobs.enqueue(existing["id"], reason=reason)
                 return existing, job, False
             dump_id = db.execute(
-                "INSERT INTO dumps (sha256, size_bytes, received_at, source, filename, board_id, path, parse_report) "
-                "VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
+                "INSERT INTO dumps (sha256, size_bytes, received_at, source, filename, board_id, path, parse_report, "
+                "fleet_id) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
                 [
                     sha256,
                     int(size_bytes),
@@ -117,10 +126,26 @@ class SqliteDumps(Repository):
                     board_id,
                     str(target.relative_to(self._settings.data_dir)),
                     json.dumps(parse_report),
+                    int(fleet_id),
                 ],
             ).lastrowid
             job = self._jobs.enqueue(dump_id, reason=reason)
         return self.get(dump_id), job, True
+
+    def delete(self, dump_id: int) -> dict:
+        """The dump's row, recordings (with their samples) and jobs, then its raw file: the row
+        as it was. A dump whose job is running is a Conflict (its worker would write results for
+        a dump that is gone)."""
+        with self._connections.transaction() as db:
+            dump = self.get(dump_id)
+            if db.execute("SELECT 1 FROM jobs WHERE dump_id = ? AND state = 'running'", [dump_id]).fetchone():
+                raise Conflict(f"dump {dump_id} is being fused now; delete it when its job has ended", code="busy")
+            db.execute("DELETE FROM dumps WHERE id = ?", [dump_id])
+        path = self.raw_path(dump)
+        with contextlib.suppress(FileNotFoundError):  # after the commit: a row never points at a missing file
+            os.chmod(path, 0o644)
+            path.unlink()
+        return dump
 
     def reject(
         self, tmp_path: Path, sha256: str, size_bytes: int, *, filename: str | None, code: str, message: str

@@ -11,10 +11,10 @@ from __future__ import annotations
 
 import json
 import time
-from collections.abc import Iterable
+from collections.abc import Collection, Iterable
 
 from backend.errors import NotFound
-from backend.store.db import Repository, utc_now_iso
+from backend.store.db import Repository, in_fleets, utc_now_iso
 
 QUEUED, RUNNING, DONE, FAILED = "queued", "running", "done", "failed"
 
@@ -62,10 +62,12 @@ class SqliteJobs(Repository):
     def for_dump(self, dump_id: int) -> list[dict]:
         return self._rows("SELECT * FROM jobs WHERE dump_id = ? ORDER BY id DESC", [dump_id])
 
-    def list(self, state: str | None = None, limit: int = 200) -> list[dict]:
-        where, params = "", []
+    def list(self, state: str | None = None, limit: int = 200, fleet_ids: Collection[int] | None = None) -> list[dict]:
+        """Newest first; with `fleet_ids`, the jobs of those fleets' dumps only."""
+        fleets, params = in_fleets("d.fleet_id", fleet_ids)
+        where = f"WHERE dump_id IN (SELECT d.id FROM dumps d WHERE {fleets})" if fleet_ids is not None else "WHERE 1"
         if state:
-            where, params = "WHERE state = ?", [state]
+            where, params = f"{where} AND state = ?", [*params, state]
         return self._rows(f"SELECT * FROM jobs {where} ORDER BY id DESC LIMIT ?", [*params, limit])
 
     def by_ids(self, ids: list[int]) -> list[dict]:

@@ -139,7 +139,90 @@ CREATE TABLE workers (
 );
 """
 
-MIGRATIONS: list[str] = [_V1, _V2, _V3]
+# Accounts (issue 10.1): users with Argon2 hashes, fleets and their members' roles, sign-in
+# sessions, API tokens and share links (only SHA-256 digests of their secrets are kept), the
+# failed sign-ins that rate limiting counts, and the audit log. Boards and dumps belong to a
+# fleet; what existed before accounts joins fleet 1 ("default"). No REFERENCES on the added
+# columns: SQLite refuses a non-NULL default on a foreign key added by ALTER TABLE.
+_ACCOUNTS = """
+CREATE TABLE fleets (
+    id INTEGER PRIMARY KEY,
+    name TEXT NOT NULL UNIQUE,
+    created_at TEXT NOT NULL
+);
+INSERT INTO fleets (id, name, created_at) VALUES (1, 'default', strftime('%Y-%m-%dT%H:%M:%fZ', 'now'));
+ALTER TABLE boards ADD COLUMN fleet_id INTEGER NOT NULL DEFAULT 1;
+ALTER TABLE dumps ADD COLUMN fleet_id INTEGER NOT NULL DEFAULT 1;
+CREATE INDEX boards_fleet ON boards(fleet_id);
+CREATE INDEX dumps_fleet ON dumps(fleet_id);
+
+CREATE TABLE users (
+    id INTEGER PRIMARY KEY,
+    name TEXT NOT NULL UNIQUE,
+    password_hash TEXT NOT NULL CHECK (password_hash LIKE '$argon2%' OR password_hash = ''),  -- '': no password (one-time links only)
+    created_at TEXT NOT NULL,
+    password_changed_at TEXT NOT NULL
+);
+
+CREATE TABLE fleet_members (
+    fleet_id INTEGER NOT NULL REFERENCES fleets(id) ON DELETE CASCADE,
+    user_id INTEGER NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+    role TEXT NOT NULL CHECK (role IN ('viewer', 'operator', 'admin')),
+    PRIMARY KEY (fleet_id, user_id)
+);
+
+CREATE TABLE sessions (
+    secret_sha256 TEXT PRIMARY KEY CHECK (length(secret_sha256) = 64),
+    user_id INTEGER NOT NULL REFERENCES users(id) ON DELETE CASCADE,
+    created_at TEXT NOT NULL,
+    expires_at_s REAL NOT NULL,
+    one_time INTEGER NOT NULL DEFAULT 0 CHECK (one_time IN (0, 1))
+);
+CREATE INDEX sessions_user ON sessions(user_id);
+
+CREATE TABLE api_tokens (
+    id INTEGER PRIMARY KEY,
+    secret_sha256 TEXT NOT NULL UNIQUE CHECK (length(secret_sha256) = 64),
+    name TEXT NOT NULL,
+    fleet_id INTEGER NOT NULL REFERENCES fleets(id) ON DELETE CASCADE,
+    role TEXT NOT NULL CHECK (role IN ('viewer', 'operator', 'admin')),
+    created_by TEXT NOT NULL,
+    created_at TEXT NOT NULL,
+    last_used_at TEXT,
+    revoked_at TEXT
+);
+
+CREATE TABLE share_links (
+    id INTEGER PRIMARY KEY,
+    secret_sha256 TEXT NOT NULL UNIQUE CHECK (length(secret_sha256) = 64),
+    kind TEXT NOT NULL CHECK (kind IN ('recording', 'dump')),
+    target_id INTEGER NOT NULL,
+    fleet_id INTEGER NOT NULL REFERENCES fleets(id) ON DELETE CASCADE,
+    created_by TEXT NOT NULL,
+    created_at TEXT NOT NULL,
+    expires_at_s REAL NOT NULL,
+    revoked_at TEXT
+);
+
+CREATE TABLE sign_in_failures (
+    key TEXT NOT NULL,
+    at_s REAL NOT NULL
+);
+CREATE INDEX sign_in_failures_key ON sign_in_failures(key, at_s);
+
+CREATE TABLE audit_log (
+    id INTEGER PRIMARY KEY,
+    at TEXT NOT NULL,
+    actor TEXT NOT NULL,
+    action TEXT NOT NULL,
+    fleet_id INTEGER,
+    target TEXT NOT NULL DEFAULT '',
+    detail TEXT NOT NULL DEFAULT '{}' CHECK (json_valid(detail))
+);
+CREATE INDEX audit_log_fleet ON audit_log(fleet_id, id);
+"""
+
+MIGRATIONS: list[str] = [_V1, _V2, _V3, _ACCOUNTS]
 
 
 def _sync_sample_columns(db: sqlite_utils.Database) -> None:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Collection, Iterable, Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,7 +17,7 @@ import numpy as np
 from backend.errors import NotFound
 from backend.store import samples as sample_store
 from backend.store.boards import SqliteBoards
-from backend.store.db import Connections, Repository, utc_now_iso
+from backend.store.db import Connections, Repository, in_fleets, utc_now_iso
 
 
 @dataclass
@@ -107,9 +107,12 @@ class SqliteRecordings(Repository):
         limit: int = 1000,
         offset: int = 0,
         oldest_first: bool = False,
+        fleet_ids: Collection[int] | None = None,
     ) -> list[dict]:
-        """Recordings overlapping [start_utc_ms, end_utc_ms], newest first (or oldest first)."""
-        where, params = [], []
+        """Recordings overlapping [start_utc_ms, end_utc_ms], newest first (or oldest first);
+        with `fleet_ids`, of those fleets' boards only."""
+        clause, params = in_fleets("b.fleet_id", fleet_ids)
+        where = [clause]
         for clause, value in (
             ("b.serial = ?", board_serial),
             ("r.dump_id = ?", dump_id),
@@ -202,11 +205,12 @@ class SqliteRecordings(Repository):
         trigger: str = "MANUAL",
         start_utc_ms: int | None = None,
         start_tick: int | None = None,
+        fleet_id: int | None = None,
     ) -> int:
         """A live recording in state 'recording'; samples follow through `append_samples`."""
         now = utc_now_iso()
         with self._connections.transaction() as db:
-            board = self._boards.get_or_create(board_serial)
+            board = self._boards.get_or_create(board_serial, fleet_id)
             index = db.execute(
                 "SELECT COALESCE(MAX(segment_index) + 1, 0) FROM recordings WHERE board_id = ? AND source = 'live'",
                 [board["id"]],

@@ -6,6 +6,7 @@ from contextlib import AbstractContextManager
 from typing import Any
 
 from backend.settings import Settings
+from backend.store.accounts import SqliteAccounts
 from backend.store.boards import SqliteBoards
 from backend.store.db import Connections, open_db
 from backend.store.dumps import SqliteDumps
@@ -28,6 +29,7 @@ class SqliteStore:
         self.dumps = SqliteDumps(self._connections, settings, self.jobs)
         self.recordings = SqliteRecordings(self._connections, self.boards)
         self.workers = SqliteWorkers(self._connections)
+        self.accounts = SqliteAccounts(self._connections)
 
     def transaction(self) -> AbstractContextManager[Any]:
         return self._connections.transaction()

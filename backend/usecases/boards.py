@@ -10,7 +10,7 @@ from backend.usecases.context import App
 def list_boards(app: App, actor: Actor) -> list[dict]:
     """Every board with its last dump, calibration version and counts."""
     app.permissions.require(actor, "board.read", Resource("board"))
-    return app.store.boards.summaries()
+    return app.store.boards.summaries(fleet_ids=app.permissions.fleets(actor, "board.read"))
 
 
 def get_board(app: App, actor: Actor, serial: int) -> dict:
@@ -36,6 +36,6 @@ def edit_board(
     demo names its boards before their first dump)."""
     app.permissions.require(actor, "board.edit", Resource("board", serial))
     if create:
-        app.store.boards.get_or_create(serial)
+        app.store.boards.get_or_create(serial, app.permissions.home_fleet(actor, "board.edit"))
     app.store.boards.update(serial, name=name, notes=notes, measures_airspeed=measures_airspeed)
     return get_board(app, actor, serial)

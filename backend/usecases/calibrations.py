@@ -13,6 +13,7 @@ from typing import Any
 
 from backend.errors import Invalid, NotFound
 from backend.permissions import Actor, Resource
+from backend.usecases import accounts
 from backend.usecases.context import App
 
 
@@ -54,7 +55,11 @@ def install_calibration(
         raise Invalid(f"this calibration is for board {cal.board_serial}, not {serial}", code="wrong_board")
     store = app.store
     with store.transaction():
-        board = store.boards.get_or_create(serial) if create_board else store.boards.get(serial)
+        board = (
+            store.boards.get_or_create(serial, app.permissions.home_fleet(actor, "board.calibrate"))
+            if create_board
+            else store.boards.get(serial)
+        )
         row = store.boards.put_calibration(
             board["id"],
             lambda version: dataclasses.replace(cal, board_serial=serial, version=version).to_json(),
@@ -64,6 +69,9 @@ def install_calibration(
             [store.jobs.enqueue(d, reason="calibration")["id"] for d in store.dumps.ids_of_board(board["id"])]
             if reprocess
             else []
+        )
+        accounts.record(
+            app, actor, "board.calibrate", fleet_id=board["fleet_id"], target=f"board {serial}", version=row["version"]
         )
     return row, job_ids
 
@@ -88,7 +96,7 @@ def calibration_for_fusion(app: App, actor: Actor, serial: int):
 
     app.permissions.require(actor, "board.read", Resource("board", serial))
     with app.store.transaction():
-        board = app.store.boards.get_or_create(int(serial))
+        board = app.store.boards.get_or_create(int(serial), app.permissions.home_fleet(actor, "live.control"))
     row = app.store.boards.current_calibration(board["id"])
     if row is None:
         return Calibration.identity(int(serial)), None

@@ -18,6 +18,7 @@ from pathlib import Path
 from backend import intake
 from backend.permissions import Actor, Resource
 from backend.times import ms_to_iso
+from backend.usecases import accounts
 from backend.usecases.context import App
 
 
@@ -40,7 +41,7 @@ def accept_received(
     except BaseException:
         received.tmp_path.unlink(missing_ok=True)
         raise
-    return _accept(app, received, filename=filename, source=source)
+    return _accept(app, actor, received, filename=filename, source=source)
 
 
 def accept_file(
@@ -55,7 +56,7 @@ def accept_file(
     app.permissions.require(actor, "dump.upload", Resource("dump"))
     path = Path(path)
     received = intake.receive(app.settings, intake.read_file(path, progress))
-    return _accept(app, received, filename=path.name, source=source)
+    return _accept(app, actor, received, filename=path.name, source=source)
 
 
 def accept_bytes(
@@ -65,11 +66,12 @@ def accept_bytes(
     app.permissions.require(actor, "dump.upload", Resource("dump"))
     view = memoryview(data)
     received = intake.receive(app.settings, (view[i : i + intake.CHUNK] for i in range(0, len(view), intake.CHUNK)))
-    return _accept(app, received, filename=filename, source=source)
+    return _accept(app, actor, received, filename=filename, source=source)
 
 
-def _accept(app: App, received: intake.Received, *, filename: str | None, source: str) -> IntakeResult:
-    """Dedup, parse, keep and queue one received file. Never raises for bad content."""
+def _accept(app: App, by: Actor, received: intake.Received, *, filename: str | None, source: str) -> IntakeResult:
+    """Dedup, parse, keep and queue one received file. Never raises for bad content. Its boards
+    seen for the first time join the uploader's fleet; the dump joins its board's fleet."""
     from ingest.errors import DumpError
     from ingest.flash import parse_image
 
@@ -107,10 +109,13 @@ def _accept(app: App, received: intake.Received, *, filename: str | None, source
         return IntakeResult("rejected", error=error, rejected=rejected)
     report = intake.parse_report(parsed)
     board_id = None
+    home = app.permissions.home_fleet(by, "dump.upload")
+    fleet_id = 1 if home is None else home
     serials = intake.board_serials(parsed)
     if serials:  # every board the dump names, so the worker only looks them up
         with app.store.transaction():
-            board_id = [app.store.boards.get_or_create(s)["id"] for s in serials][0]
+            boards = [app.store.boards.get_or_create(s, home) for s in serials]
+        board_id, fleet_id = boards[0]["id"], boards[0]["fleet_id"]
     dump, job, created = dumps.store(
         received.tmp_path,
         received.sha256,
@@ -119,7 +124,10 @@ def _accept(app: App, received: intake.Received, *, filename: str | None, source
         filename=filename,
         board_id=board_id,
         parse_report=report,
+        fleet_id=fleet_id,
     )
+    if created:
+        accounts.record(app, by, "dump.upload", fleet_id=fleet_id, target=f"dump {dump['id']}", filename=filename)
     return IntakeResult("created" if created else "duplicate", dump=dump, job=job, salvage=report["salvage"])
 
 
@@ -134,7 +142,9 @@ def list_dumps(
     app: App, actor: Actor, board_serial: int | None = None, limit: int = 500, offset: int = 0
 ) -> list[dict]:
     app.permissions.require(actor, "dump.read", Resource("dump"))
-    return app.store.dumps.list(board_serial, limit=limit, offset=offset)
+    return app.store.dumps.list(
+        board_serial, limit=limit, offset=offset, fleet_ids=app.permissions.fleets(actor, "dump.read")
+    )
 
 
 def get_dump(app: App, actor: Actor, dump_id: int) -> dict:
@@ -163,7 +173,26 @@ def reprocess_dump(app: App, actor: Actor, dump_id: int) -> dict:
         return app.store.jobs.enqueue(dump_id, reason="reprocess")
 
 
+def delete_dump(app: App, actor: Actor, dump_id: int) -> dict:
+    """Delete a dump with its recordings, samples and jobs, and its raw bytes (an admin of its
+    fleet): the dump's row as it was. Its boards and their calibrations stay."""
+    app.permissions.require(actor, "dump.delete", Resource("dump", dump_id))
+    dump = app.store.dumps.delete(dump_id)
+    accounts.record(
+        app,
+        actor,
+        "dump.delete",
+        fleet_id=dump["fleet_id"],
+        target=f"dump {dump_id}",
+        sha256=dump["sha256"],
+        filename=dump["filename"],
+        recordings=dump["recording_ids"],
+    )
+    return dump
+
+
 def list_rejected(app: App, actor: Actor) -> list[dict]:
-    """Uploads that were not readable dumps; their bytes are kept under rejected/ in the data dir."""
-    app.permissions.require(actor, "dump.read", Resource("rejected_upload"))
+    """Uploads that were not readable dumps; their bytes are kept under rejected/ in the data dir.
+    They belong to no fleet (nothing in them could be read), so only admins see them."""
+    app.permissions.require(actor, "audit.read", Resource("rejected_upload"))
     return app.store.dumps.rejected()

@@ -18,7 +18,7 @@ FINAL = {"done", "failed"}
 
 def list_jobs(app: App, actor: Actor, state: str | None = None, limit: int = 200) -> list[dict]:
     app.permissions.require(actor, "job.read", Resource("job"))
-    return app.store.jobs.list(state, limit)
+    return app.store.jobs.list(state, limit, fleet_ids=app.permissions.fleets(actor, "job.read"))
 
 
 def get_job(app: App, actor: Actor, job_id: int) -> dict:
@@ -31,12 +31,18 @@ def follow_jobs(app: App, actor: Actor, ids: list[int] | None = None) -> AsyncIt
     (their state at once, then every change) until all are done or failed; without, every
     job that changes. Asked before the first poll, so a refusal comes before any event."""
     app.permissions.require(actor, "job.read", Resource("job"))
+    for job_id in ids or ():  # a job of another fleet is NotFound, like one that does not exist
+        app.permissions.require(actor, "job.read", Resource("job", job_id))
     if ids is not None and len(ids) == 1:
         app.store.jobs.get(ids[0])  # one job that does not exist is NotFound, not an endless stream
+    fleets = app.permissions.fleets(actor, "job.read")
+    if ids is None and fleets is not None:  # every job that changes: those of the actor's fleets
+        fleet_of = app.store.accounts.fleet_of
+        return _follow(app, ids, lambda row: fleet_of("job", row["id"]) in fleets)
     return _follow(app, ids)
 
 
-async def _follow(app: App, ids: list[int] | None) -> AsyncIterator[tuple[list[dict], bool]]:
+async def _follow(app: App, ids: list[int] | None, shown=lambda row: True) -> AsyncIterator[tuple[list[dict], bool]]:
     jobs = app.store.jobs
     seen: dict[int, tuple] = {}
     since = None
@@ -50,6 +56,8 @@ async def _follow(app: App, ids: list[int] | None) -> AsyncIterator[tuple[list[d
         changed = []
         for row in rows:
             since = max(since or row["updated_at"], row["updated_at"])
+            if not shown(row):
+                continue
             key = (row["state"], row["stage"], row["percent"], row["attempts"])
             if seen.get(row["id"]) != key:
                 seen[row["id"]] = key

@@ -16,7 +16,12 @@ def begin_live_recording(
     """A new live recording of the board, growing until it is finished: its id."""
     app.permissions.require(actor, "recording.record", Resource("board", board_serial))
     return app.store.recordings.create_live(
-        int(board_serial), float(rate_hz), trigger="MANUAL", start_utc_ms=start_utc_ms, start_tick=int(start_tick)
+        int(board_serial),
+        float(rate_hz),
+        trigger="MANUAL",
+        start_utc_ms=start_utc_ms,
+        start_tick=int(start_tick),
+        fleet_id=app.permissions.home_fleet(actor, "recording.record"),
     )
 
 

@@ -89,6 +89,7 @@ def list_recordings(
             limit=limit,
             offset=offset,
             oldest_first=oldest_first,
+            fleet_ids=app.permissions.fleets(actor, "recording.read"),
         )
     ]
 

@@ -10,7 +10,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import httpx
 import jsonschema
 import pytest
 from backend_testkit import make_dump, process_queue, upload
@@ -31,7 +30,7 @@ def served(tmp_path_factory):
     from fusion.calibration import Calibration
 
     settings = load_settings(tmp_path_factory.mktemp("schema") / "data", lease_s=2.0)
-    with ServerThread(settings) as srv, httpx.Client(base_url=srv.url, timeout=120) as client:
+    with ServerThread(settings) as srv, srv.client(120) as client:
         assert upload(client, make_dump(serial=SERIAL, segments=(400, 200))).status_code == 201
         assert process_queue(settings) == 1
         cal = Calibration.identity(SERIAL).next_version().as_dict()

@@ -205,7 +205,7 @@ def test_calibrate_install_goes_through_the_same_use_case_as_the_api(tmp_path, d
     assert r.exit_code == 0, r.output
     assert f"board {serial}: calibration version 1 installed" in r.output and "1 dump(s) queued" in r.output
     assert run_here("calibrate", str(cube), "--data-dir", str(data_dir)).exit_code == 2, "--out or --install"
-    with ServerThread(settings) as srv, httpx.Client(base_url=srv.url, timeout=60) as c:
+    with ServerThread(settings) as srv, srv.client() as c:
         (installed,) = c.get(f"/api/boards/{serial}/calibrations").json()
         assert installed["version"] == 1 and installed["note"] == "mrec calibrate cube.bin"
         assert installed["calibration"]["board_serial"] == serial and installed["calibration"]["version"] == 1

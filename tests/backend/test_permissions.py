@@ -8,7 +8,6 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import httpx
 import pytest
 import websockets.sync.client
 from backend_testkit import make_dump
@@ -31,6 +30,10 @@ BODIES = {
     ("POST", "/api/live/sessions/{session_id}/stream"): {"rate_hz": 10},
     ("POST", "/api/viewer/sessions"): {"recording_id": 1},
     ("PUT", "/api/viewer/sessions/{token}/cursor"): {"t_s": 0.0},
+    ("POST", "/api/session"): {"name": "admin", "password": "not the password"},
+    ("PUT", "/api/fleets/{fleet_id}/members/{name}"): {"role": "viewer"},
+    ("POST", "/api/tokens"): {"fleet_id": 1, "name": "station", "role": "viewer"},
+    ("POST", "/api/shares"): {"kind": "recording", "target_id": 1},
 }
 
 
@@ -53,6 +56,11 @@ def _url(path: str) -> str:
         .replace("{token}", "t")
         .replace("{segment_index}", "0")
         .replace("{burst_index}", "0")
+        .replace("{fleet_id}", "1")
+        .replace("{name}", "admin")
+        .replace("{token_id}", "1")
+        .replace("{share_id}", "1")
+        .replace("{secret}", "x" * 43)
     )
 
 
@@ -69,10 +77,12 @@ def test_every_api_endpoint_refuses_with_a_deny_all_policy(denied, settings):
         if isinstance(r, APIRoute) and r.path.startswith("/api/") and r.include_in_schema
         for m in sorted(r.methods - {"HEAD"})
     ]
-    documented = {(m.upper(), p) for p, ops in denied.app.openapi()["paths"].items() for m in ops}
+    documented = {
+        (m.upper(), p) for p, ops in denied.app.openapi()["paths"].items() for m in ops if p.startswith("/api/")
+    }
     assert set(routes) == documented, "every endpoint is tested, and every one is in the OpenAPI document"
     assert len(routes) >= 30, routes
-    with httpx.Client(base_url=denied.url, timeout=60) as c:
+    with denied.client() as c:  # signed in: the policy, not the missing session, refuses
         for method, path in routes:
             kwargs = {"json": BODIES[(method, path)]} if (method, path) in BODIES else {}
             if (method, path) == ("POST", "/api/dumps"):
@@ -89,7 +99,9 @@ def test_every_websocket_closes_with_4403_when_refused(denied):
     sockets = [r.path for r in _routes(denied.app) if isinstance(r, APIWebSocketRoute)]
     assert sorted(sockets) == ["/api/live/ws", "/api/viewer/sessions/{token}/cursor", "/viewer/ws/{token}"]
     for path in sockets:
-        with websockets.sync.client.connect(denied.ws_url + _url(path), open_timeout=60) as ws:
+        with websockets.sync.client.connect(
+            denied.ws_url + _url(path), open_timeout=60, additional_headers=denied.ws_headers
+        ) as ws:
             with pytest.raises(websockets.exceptions.ConnectionClosed) as closed:
                 ws.recv(timeout=60)
         assert closed.value.rcvd.code == 4403, path
@@ -119,7 +131,7 @@ def test_the_cli_refuses_with_exit_7(tmp_path, data_dir):
 
 def test_an_unknown_action_is_a_programming_error():
     with pytest.raises(ValueError, match="unknown action"):
-        Permissions().allowed(Actor.anonymous(), "dump.delete", Resource("dump", 1))
+        Permissions().allowed(Actor.anonymous(), "dump.obliterate", Resource("dump", 1))
 
 
 def _use_cases() -> dict[str, tuple[Path, ast.FunctionDef]]:

@@ -126,7 +126,7 @@ def test_a_stalled_upload_is_dropped_and_keeps_nothing(settings):
         assert answer.startswith(b"HTTP/1.1 408"), answer[:200]
         assert b"upload_stalled" in answer or b"Content-Length" in answer
         assert list(settings.tmp_dir.iterdir()) == []
-        with httpx.Client(base_url=srv.url) as c:
+        with srv.client() as c:
             assert c.get("/api/dumps").json() == []
 
 
@@ -142,7 +142,7 @@ def test_a_file_larger_than_the_chip_is_refused_without_being_kept(client, setti
 
 def test_rejected_uploads_are_bounded_in_size_and_age(settings):
     small = replace(settings, rejected_max_bytes=25_000, rejected_max_age_days=1.0)
-    with ServerThread(small) as srv, httpx.Client(base_url=srv.url, timeout=60) as c:
+    with ServerThread(small) as srv, srv.client() as c:
         for i in range(3):  # three different 10 kB text files: only the newest two fit
             assert upload(c, (f"not a dump {i}\n" * 800).encode(), f"notes-{i}.txt").status_code == 422
         kept = c.get("/api/dumps/rejected").json()
@@ -187,7 +187,7 @@ def _fill(disk: Path) -> Path:
 def test_a_full_disk_is_507_and_the_worker_waits_for_room(tmp_path, settings):
     with _small_disk(tmp_path / "disk", 40) as disk:
         small = replace(settings, data_dir=disk / "data")
-        with ServerThread(small) as srv, httpx.Client(base_url=srv.url, timeout=60) as c:
+        with ServerThread(small) as srv, srv.client() as c:
             dump = make_dump(serial=4602, segments=(600,))
             filler = _fill(disk)
             r = upload(c, dump)

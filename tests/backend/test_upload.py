@@ -78,10 +78,9 @@ def test_random_bytes_are_422(client):
 
 
 def test_over_the_size_limit_is_413_and_nothing_is_kept(server, settings):
-    import httpx
 
     limit = settings.max_upload_bytes
-    with httpx.Client(base_url=server.url, timeout=60) as c:
+    with server.client() as c:
         r = upload(c, b"\0" * (limit + 100_000))  # Content-Length alone tells (a file past the chip is 422 earlier)
     assert r.status_code == 413
     assert r.json()["error"]["code"] == "too_large"
@@ -153,7 +152,7 @@ def test_concurrent_uploads_of_the_same_bytes_make_one_dump(client, settings):
     data = make_dump(serial=2007)
 
     def send(_):
-        with httpx.Client(base_url=str(client.base_url), timeout=60) as c:
+        with httpx.Client(base_url=str(client.base_url), timeout=60, cookies=client.cookies) as c:
             return upload(c, data)
 
     with ThreadPoolExecutor(4) as pool:

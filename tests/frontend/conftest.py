@@ -62,11 +62,23 @@ class RecordedPage:
 
 
 @pytest.fixture
-def make_page(browser):
+def make_page(browser, request):
+    """A recorded page signed in as the test server's admin (the test's `server`, or its module's
+    `site["server"]`); signed_in=False: a page with no session."""
     contexts = []
 
-    def make(width: int = 1280, height: int = 800) -> RecordedPage:
+    def make(width: int = 1280, height: int = 800, *, signed_in: bool = True) -> RecordedPage:
         ctx = browser.new_context(viewport={"width": width, "height": height})
+        names = request.fixturenames
+        server = (
+            request.getfixturevalue("server")
+            if "server" in names
+            else request.getfixturevalue("site")["server"]
+            if "site" in names
+            else None
+        )
+        if signed_in and server is not None:
+            ctx.add_cookies(server.browser_cookies())
         contexts.append(ctx)
         return RecordedPage(ctx)
 

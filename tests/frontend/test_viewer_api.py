@@ -6,7 +6,6 @@ from __future__ import annotations
 import asyncio
 import json
 
-import httpx
 import msgspec
 import numpy as np
 import pytest
@@ -27,7 +26,7 @@ def stack(tmp_path_factory, dump_image):
     data_dir = tmp_path_factory.mktemp("viewer-api")
     worker = WorkerProcess(data_dir, keep_output=False)
     try:
-        with ServerThread(load_settings(data_dir)) as srv, httpx.Client(base_url=srv.url, timeout=60) as c:
+        with ServerThread(load_settings(data_dir)) as srv, srv.client() as c:
             body = upload(c, dump_image)
             job = wait_job(c, body["job"]["id"], worker)
             assert job["state"] == "done", job
@@ -113,7 +112,7 @@ def test_relay_carries_viser_messages_and_the_cursor_socket_moves_the_model(serv
     async def go():
         sub = f"viser-v{viser.__version__}"
         async with websockets.asyncio.client.connect(
-            ws_base + info["ws_path"], subprotocols=[sub], max_size=None
+            ws_base + info["ws_path"], subprotocols=[sub], max_size=None, additional_headers=server.ws_headers
         ) as ws:
             assert ws.subprotocol == sub
             names: set[str] = set()
@@ -131,7 +130,9 @@ def test_relay_carries_viser_messages_and_the_cursor_socket_moves_the_model(serv
             assert {RecordingScene.VEHICLE, RecordingScene.MODEL} <= names
             # viser's Share button would call an outside service: the client is told to hide it.
             assert themes[-1]["show_share_button"] is False
-        async with websockets.asyncio.client.connect(ws_base + info["cursor_ws_path"]) as cur:
+        async with websockets.asyncio.client.connect(
+            ws_base + info["cursor_ws_path"], additional_headers=server.ws_headers
+        ) as cur:
             target = info["t_end_s"] - 1.0
             await cur.send(json.dumps({"t_s": target}))
             expected, _ = session.scene.track.pose_at(target)
@@ -149,7 +150,9 @@ def test_relay_carries_viser_messages_and_the_cursor_socket_moves_the_model(serv
 
 def test_relay_refuses_an_unknown_session(server):
     async def go():
-        async with websockets.asyncio.client.connect(server.url.replace("http://", "ws://") + "/viewer/ws/nope") as ws:
+        async with websockets.asyncio.client.connect(
+            server.url.replace("http://", "ws://") + "/viewer/ws/nope", additional_headers=server.ws_headers
+        ) as ws:
             with pytest.raises(websockets.exceptions.ConnectionClosed) as exc:
                 await ws.recv()
             return exc.value.rcvd.code

@@ -36,7 +36,7 @@ def settings(tmp_path, board):
 
 @pytest.fixture
 def ws(server):
-    c = WsCollector(server.ws_url + "/api/live/ws")
+    c = WsCollector(server.ws_url + "/api/live/ws", server.ws_headers)
     yield c
     c.close()
 

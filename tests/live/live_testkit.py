@@ -18,8 +18,8 @@ WAIT_S = 60.0  # how long a condition may take on a loaded 2-core machine before
 class WsCollector:
     """Every JSON message of one WebSocket, gathered by a thread; `wait_for` polls a predicate."""
 
-    def __init__(self, url: str):
-        self.ws = websockets.sync.client.connect(url, open_timeout=WAIT_S, max_size=None)
+    def __init__(self, url: str, headers: dict[str, str] | None = None):
+        self.ws = websockets.sync.client.connect(url, open_timeout=WAIT_S, max_size=None, additional_headers=headers)
         self.messages: list[dict] = []
         self.arrivals_ns: list[int] = []
         self._cv = threading.Condition()

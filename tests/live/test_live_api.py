@@ -196,7 +196,10 @@ def test_the_3d_model_follows_the_live_attitude(client, board, ws, server):
 
     # a viser client through the same-origin relay, as the page's iframe connects
     viewer_ws = websockets.sync.client.connect(
-        server.ws_url + s["viewer"]["ws_path"], subprotocols=[f"viser-v{viser.__version__}"], max_size=None
+        server.ws_url + s["viewer"]["ws_path"],
+        subprotocols=[f"viser-v{viser.__version__}"],
+        max_size=None,
+        additional_headers=server.ws_headers,
     )
     try:
         wait_until(lambda: scene.n_poses >= 10, "poses sent to the 3D view")

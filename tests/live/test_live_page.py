@@ -37,6 +37,7 @@ WATCH_FLASH = """() => {
 @pytest.fixture
 def page(server, browser):
     context = browser.new_context(viewport={"width": 1280, "height": 800})
+    context.add_cookies(server.browser_cookies())  # signed in as the kit's admin
     pg = context.new_page()
     # a safety net, not a timing assertion: software WebGL in the 3D view shares 2 busy cores
     pg.set_default_timeout(180_000)
