@@ -19,6 +19,8 @@ app = typer.Typer(no_args_is_help=True, add_completion=False, help="mrec: MEMS m
 
 def _register_commands() -> None:
     for info in sorted(pkgutil.iter_modules(commands.__path__), key=lambda m: m.name):
+        if info.name.startswith("_"):  # a helper of a command (backend/commands/_remote.py), no command itself
+            continue
         module = importlib.import_module(f"{commands.__name__}.{info.name}")
         module.register(app)
 

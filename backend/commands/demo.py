@@ -141,6 +141,19 @@ def ingest_scenarios(application, duration_scale: float, log) -> None:
         log(f"mrec demo: {name}: board {serial} {calibrated}; simulated in {time.monotonic() - t0:.1f} s, {what}")
 
 
+DEMO_USER = "demo"
+
+
+def sign_in_secret(application) -> str:
+    """The demo's user (an admin of the default fleet, no password) and a one-time sign-in
+    link's secret for them (Jupyter's model: the console prints where to click)."""
+    from backend.permissions import Actor
+    from backend.usecases import accounts
+
+    accounts.ensure_admin(application, Actor.cli(), DEMO_USER)
+    return accounts.sign_in_link(application, Actor.cli(), DEMO_USER)
+
+
 def register(app: typer.Typer) -> None:
     @app.command()
     def demo(
@@ -194,7 +207,11 @@ def register(app: typer.Typer) -> None:
         feeder.start()
         url = f"http://{host}:{port}/"
         typer.echo(f"mrec demo: data in {path}")
-        typer.echo(f"mrec demo: open {url}  (simulated dumps appear as they are fused; Ctrl-C stops)")
+        typer.echo(f"mrec demo: open {url}api/session/link/{sign_in_secret(web.state.application)}")
+        typer.echo(
+            f"mrec demo: that link signs you in once as {DEMO_USER!r}, an admin of the demo fleet; later: "
+            f"mrec users link {DEMO_USER} --data-dir {path} (simulated dumps appear as they are fused; Ctrl-C stops)"
+        )
         sys.stdout.flush()
         import signal
 

@@ -170,6 +170,15 @@ def register(app: typer.Typer) -> None:
         wait: bool = typer.Option(
             True, "--wait/--no-wait", help="Fuse now and wait (default), or only queue for `mrec worker`."
         ),
+        server: str | None = typer.Option(
+            None, "--server", help="Upload the files to the mrec at this URL instead of the local data directory."
+        ),
+        token: str | None = typer.Option(
+            None,
+            "--token",
+            envvar="MREC_TOKEN",
+            help="With --server: an API token (`mrec tokens create`), or $MREC_TOKEN.",
+        ),
     ) -> None:
         """Store flash dumps (deduplicated by SHA-256) and fuse them, with progress bars.
 
@@ -181,6 +190,12 @@ def register(app: typer.Typer) -> None:
             raise fail("give dump files, or --serial PORT", EXIT_USAGE)
         if watch and not serial_port:
             raise fail("--watch goes with --serial", EXIT_USAGE)
+        if server or token:
+            if not (server and token) or serial_port:
+                raise fail("--server URL and --token TOKEN go together, with dump files", EXIT_USAGE)
+            from backend.commands._remote import upload_files
+
+            raise typer.Exit(upload_files(server, token, files, wait))
         application = open_application(settings_from(data_dir), ctx)
         try:
             with refusals():

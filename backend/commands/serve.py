@@ -99,6 +99,13 @@ class WorkerPool:
         stop_processes(self.procs)
 
 
+def _has_users(web) -> bool:
+    from backend.permissions import Actor
+    from backend.usecases import accounts
+
+    return bool(accounts.list_users(web.state.application, Actor.cli()))
+
+
 def listen(host: str, port: int) -> socket.socket:
     """The server's listening socket, bound before anything says where to connect (a URL
     printed before the bind was refused for the seconds uvicorn took to start). SO_REUSEADDR as
@@ -131,7 +138,10 @@ def register(app: typer.Typer) -> None:
     def serve(
         ctx: typer.Context,
         host: str | None = typer.Option(
-            None, "--host", help="Address to bind (default 127.0.0.1: this machine only; there is no sign-in yet)."
+            None,
+            "--host",
+            help="Address to bind (default 127.0.0.1: this machine only; 0.0.0.0: the network, behind sign-in; "
+            "put TLS in front, docs/deployment.md).",
         ),
         port: int | None = typer.Option(None, "--port", help="Port (default 8000)."),
         data_dir: Path | None = DataDir,
@@ -174,6 +184,10 @@ def register(app: typer.Typer) -> None:
         pool = WorkerPool(settings.data_dir, workers).start()
         typer.echo(f"mrec: data in {settings.data_dir}; {workers} worker(s)", err=True)
         typer.echo(f"mrec: dashboard at http://{settings.host}:{settings.port}/  (API docs at /docs)", err=True)
+        if not _has_users(application):
+            typer.echo(
+                f"mrec: no user can sign in yet: mrec users add NAME --admin --data-dir {settings.data_dir}", err=True
+            )
         # uvicorn re-raises SIGTERM after its graceful shutdown; make that an exit that runs `finally`.
         signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(0))
         try:

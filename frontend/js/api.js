@@ -20,6 +20,7 @@ import createClient from "../vendor/openapi-fetch/index.js";
  * @typedef {import("./contract.js").LiveStatus} LiveStatus
  * @typedef {import("./contract.js").FlashProgress} FlashProgress
  * @typedef {import("./contract.js").LiveMessage} LiveMessage
+ * @typedef {import("./contract.js").Me} Me
  */
 
 export class ApiError extends Error {
@@ -59,9 +60,17 @@ async function ok(request) {
   const { data, error, response } = await request;
   if (!response.ok) {
     const code = /** @type {Partial<ErrorResponse>} */ (error ?? {})?.error?.code;
+    if (response.status === 401 && code !== "bad_credentials" && !location.pathname.endsWith("signin.html")) {
+      toSignIn(); // the session ended (signed out elsewhere, expired): sign in again, then back here
+    }
     throw new ApiError(response.status, errorMessage(error, `${response.status} ${response.statusText}`), code);
   }
   return /** @type {T} */ (data);
+}
+
+/** To the sign-in page, which comes back to this page's hash route afterwards. */
+export function toSignIn() {
+  location.replace("signin.html#" + new URLSearchParams({ next: location.hash || "#/" }).toString());
 }
 
 /**
@@ -83,6 +92,15 @@ export function wsUrl(path) {
 }
 
 export const api = {
+  /** Who is signed in (kind "anonymous" when nobody). @returns {Promise<Me>} */
+  session: () => ok(client.GET("/api/session")),
+
+  /** @param {string} name @param {string} password @returns {Promise<Me>} */
+  signIn: (name, password) => ok(client.POST("/api/session", { body: { name, password } })),
+
+  /** Ends the session and clears its cookie. */
+  signOut: () => ok(client.DELETE("/api/session")),
+
   /** @returns {Promise<Board[]>} */
   boards: () => ok(client.GET("/api/boards")),
 

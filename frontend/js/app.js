@@ -8,6 +8,7 @@
 // shared by several lives in the store (store.js). docs/frontend.md describes the convention.
 
 import { UploadManager } from "./upload.js";
+import { api, toSignIn } from "./api.js";
 import * as fleet from "./fleet.js";
 import * as recording from "./recording.js";
 import * as live from "./live.js";
@@ -122,7 +123,48 @@ window.addEventListener("hashchange", route);
 window.addEventListener("pageshow", (e) => {
   if (e.persisted) location.reload();
 });
-route();
+
+/**
+ * Who is signed in, in the top bar, with a sign-out button; a share link's reader sees a
+ * read-only badge and no upload or live controls. Nobody signed in: the sign-in page.
+ * @param {import("./contract.js").Me} me
+ */
+function showWho(me) {
+  const who = /** @type {HTMLElement} */ (document.getElementById("who"));
+  const signOut = /** @type {HTMLButtonElement} */ (document.getElementById("sign-out"));
+  if (me.kind === "share") {
+    who.innerHTML = `<span class="readonly-badge">Shared · read-only</span>`;
+    document.getElementById("upload-button").hidden = true;
+    document.querySelectorAll('[data-nav="live"]').forEach((a) => /** @type {HTMLElement} */ (a).hidden = true);
+  } else {
+    const roles = me.fleets.map((f) => `${esc(f.name)}: ${esc(f.role)}`).join(", ");
+    who.innerHTML = `Signed in as <strong id="who-name">${esc(me.name)}</strong>${roles ? ` · ${roles}` : ""}`;
+    const canUpload = me.kind !== "user" || me.fleets.some((f) => f.role !== "viewer");
+    document.getElementById("upload-button").hidden = !canUpload;
+  }
+  signOut.hidden = me.kind === "token";
+  signOut.textContent = me.kind === "share" ? "Leave" : "Sign out";
+  signOut.onclick = async () => {
+    await api.signOut().catch(() => {});
+    toSignIn();
+  };
+}
+
+api.session().then(
+  (me) => {
+    if (me.kind === "anonymous") {
+      toSignIn();
+      return;
+    }
+    store.set("user", me);
+    showWho(me);
+    route();
+  },
+  (err) => {
+    main.innerHTML = `<div class="empty"><h2>The server did not answer</h2><p>${esc(err.message)}</p>
+      <div class="actions"><button type="button" onclick="location.reload()">Try again</button></div></div>`;
+  },
+);
 
 // For people debugging in the console and for the browser tests.
 window.mrec = Object.assign(window.mrec || {}, { uploads, registerRoute, route, store });

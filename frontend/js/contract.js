@@ -16,6 +16,7 @@ export {};
  * @typedef {Schemas["ErrorResponse"]} ErrorResponse
  * @typedef {Schemas["SessionInfo"]} ViewerSession
  * @typedef {Schemas["PortInfo"]} PortInfo
+ * @typedef {Schemas["Me"]} Me
  */
 
 /**

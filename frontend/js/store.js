@@ -8,9 +8,10 @@
  * @typedef {import("./contract.js").Board} Board
  * @typedef {import("./contract.js").Recording} Recording
  * @typedef {import("./contract.js").LiveStatus} LiveStatus
+ * @typedef {import("./contract.js").Me} Me
  *
  * @typedef {object} AppState
- * @property {{name: string} | null} user  nobody signs in yet; the accounts work fills this
+ * @property {Me | null} user  who is signed in (GET /api/session), set by the shell before any view
  * @property {{boards: Board[], recordings: Recording[], changed: number}} fleet
  *   `changed` counts changes made elsewhere (an upload finished): the fleet view reloads
  * @property {{sessions: Record<string, LiveStatus>, server: boolean, records: Record<number, number>}} live

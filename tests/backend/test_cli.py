@@ -102,8 +102,12 @@ def test_demo_starts_everything_and_stops_cleanly(tmp_path):
             if "open http://" in line:
                 url = line.split("open ", 1)[1].split()[0]
                 break
-        assert url == f"http://127.0.0.1:{port}/"
-        with httpx.Client(base_url=url, timeout=30) as c:
+        base = f"http://127.0.0.1:{port}/"
+        assert url.startswith(base + "api/session/link/"), url  # a one-time sign-in link
+        with httpx.Client(base_url=base, timeout=30) as c:
+            assert c.get("/api/dumps").status_code == 401  # not signed in yet
+            assert c.get(url).status_code == 303  # the link signs in (its cookie kept by the client)
+            assert c.get(url).status_code == 401  # once
             deadline = time.monotonic() + 600
             while time.monotonic() < deadline:
                 dumps = c.get("/api/dumps").json()
