@@ -158,7 +158,9 @@ class FleetPolicy:
         if action in TRUSTED_ONLY:
             return False
         if actor.kind == "share":
-            return action in SHARE_ACTIONS and (resource.kind == "viewer" or self._shared(actor, resource))
+            # a list is filtered to what it shares (Permissions.fleets, usecases.recordings)
+            listing = resource.id is None and resource.kind in FLEET_KINDS
+            return action in SHARE_ACTIONS and (resource.kind == "viewer" or listing or self._shared(actor, resource))
         fleets = actor.fleets_for(action)
         if resource.id is None or resource.kind not in FLEET_KINDS:
             return bool(fleets)  # a collection (filtered by `fleets`) or a fleet-less resource

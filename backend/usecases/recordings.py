@@ -79,6 +79,10 @@ def list_recordings(
 ) -> list[dict]:
     """Recordings overlapping [start_utc_ms, end_utc_ms], newest first (or in recorded order)."""
     app.permissions.require(actor, "recording.read", Resource("recording"))
+    if actor.kind == "share":  # a share link's reader: the recordings it shares, at most a dump's
+        shared = {i for k, i in actor.shared if k == "recording"}
+        rows = app.store.recordings.list(board_serial=board_serial, dump_id=dump_id, limit=10_000)
+        return [_measured(r) for r in rows if r["id"] in shared][offset : offset + limit]
     return [
         _measured(r)
         for r in app.store.recordings.list(
