@@ -1,0 +1,77 @@
+"""Signing in, in Chromium: a page with no session goes to the sign-in page; a wrong password
+says so in words; the right one shows the fleet of that user only, and who is signed in;
+signing out ends the session. A share link opens its recording read-only, without an account."""
+
+from __future__ import annotations
+
+import httpx
+import pytest
+from backend_testkit import make_dump
+from frontend_testkit import upload, wait_job
+
+from backend.permissions import Actor
+from backend.usecases import accounts
+
+pytestmark = pytest.mark.browser
+
+PASSWORD = "a long enough password"
+
+
+@pytest.fixture
+def two_fleets(server, client, worker):
+    """Board 1001 in fleet 1 (the kit's admin), board 2002 in fleet "other", whose admin is olga."""
+    application = server.application
+    other = accounts.create_fleet(application, Actor.cli(), "other")
+    accounts.add_user(application, Actor.cli(), "olga", PASSWORD)
+    accounts.set_member(application, Actor.cli(), other["id"], "olga", "admin")
+    mine = upload(client, make_dump(serial=1001, segments=(300,)), "mine.bin")
+    with httpx.Client(base_url=server.url, timeout=60) as olga:
+        assert olga.post("/api/session", json={"name": "olga", "password": PASSWORD}).status_code == 200
+        theirs = upload(olga, make_dump(serial=2002, segments=(300,), seed=7), "theirs.bin")
+        assert wait_job(olga, theirs["job"]["id"], worker)["state"] == "done"
+    assert wait_job(client, mine["job"]["id"], worker)["state"] == "done"
+    return {"mine": mine, "theirs": theirs}
+
+
+def test_sign_in_shows_only_ones_fleet_and_sign_out_ends_the_session(server, two_fleets, make_page, output_dir):
+    rp = make_page(1280, 800, signed_in=False)
+    page = rp.page
+    page.goto(server.url + "/#/")
+    page.wait_for_url("**/signin.html**")
+    page.fill("#signin-name", "olga")
+    page.fill("#signin-password", "not her password")
+    page.click("#signin-submit")
+    page.get_by_text("wrong name or password").wait_for()
+    page.fill("#signin-password", PASSWORD)
+    page.screenshot(path=str(output_dir / "signin-1280x800.png"))
+    page.click("#signin-submit")
+    page.locator("#who-name").wait_for()
+    assert page.locator("#who-name").inner_text() == "olga"
+    assert "other: admin" in page.locator("#who").inner_text()
+    page.locator('tr[data-board="2002"]').wait_for()
+    page.screenshot(path=str(output_dir / "signed-in-fleet-1280x800.png"))
+    assert page.locator('tr[data-board="1001"]').count() == 0, "another fleet's board is not shown"
+    assert "#1001" not in page.locator("#app").inner_text()
+    cookies = {c["name"]: c for c in rp.context.cookies()}
+    assert cookies["mrec_session"]["httpOnly"] and cookies["mrec_session"]["sameSite"] == "Lax"
+    assert page.evaluate("document.cookie") == "", "scripts cannot read the session"
+    page.click("#sign-out")
+    page.wait_for_url("**/signin.html**")
+    status = page.evaluate("fetch('/api/boards').then((r) => r.status)")
+    assert status == 401
+    assert rp.outside_requests() == [] and rp.errors == []
+
+
+def test_a_share_link_opens_the_recording_read_only_without_an_account(server, client, two_fleets, make_page):
+    rec_id = two_fleets["mine"]["dump"]["recording_ids"][0] if two_fleets["mine"]["dump"]["recording_ids"] else None
+    if rec_id is None:
+        rec_id = client.get("/api/recordings", params={"board": 1001}).json()[0]["id"]
+    link = client.post("/api/shares", json={"kind": "recording", "target_id": rec_id}).json()["url"]
+    rp = make_page(1280, 800, signed_in=False)
+    page = rp.page
+    page.goto(link)
+    page.wait_for_function("window.mrec && window.mrec.recording && window.mrec.recording.id === %d" % rec_id)
+    assert "read-only" in page.locator("#who").inner_text()
+    assert not page.locator("#upload-button").is_visible()
+    assert page.evaluate("fetch('/api/boards/2002').then((r) => r.status)") == 404
+    assert rp.outside_requests() == [] and rp.errors == []
