@@ -11,7 +11,7 @@ live path and the demo all call these functions; none of them touches the store 
 
 | module | what a user does |
 |---|---|
-| dumps | accept a dump (upload, file, bytes), list and inspect dumps, their raw bytes and jobs, reprocess one |
+| dumps | accept a dump (upload, file, bytes), list and inspect dumps, their raw bytes and jobs, reprocess or delete one |
 | boards | list boards, read one, edit its name and notes |
 | calibrations | install a calibration (validate, version, reprocess), read a board's calibrations |
 | recordings | list and read recordings, their series, track and exports |
@@ -22,4 +22,5 @@ live path and the demo all call these functions; none of them touches the store 
 | live_recordings | store a live session as a recording |
 | viewer | open, move and close a 3D view of a recording |
 | service | the service's health |
+| accounts | sign in and out, users, fleets and members, API tokens, share links, the audit log |
 """
