@@ -44,13 +44,11 @@ def _answer_unrouted(app: FastAPI, routes: list) -> None:
     them, and every 405 said `Allow: GET, HEAD`, even for a POST-only path."""
 
     async def unrouted(request: Request):
+        partial = [r for r in routes if isinstance(r, Route) and r.matches(request.scope)[0] is Match.PARTIAL]
+        literal = [r for r in partial if r.path == request.url.path]  # /api/dumps/rejected, not /api/dumps/{dump_id}
         allowed = set()
-        for route in routes:
-            if not isinstance(route, Route):
-                continue
-            match, _ = route.matches(request.scope)
-            if match is Match.PARTIAL:
-                allowed |= set(route.methods or ())
+        for route in literal or partial:
+            allowed |= set(route.methods or ())
         if allowed:
             raise StarletteHTTPException(
                 405,

@@ -30,6 +30,9 @@ from backend.usecases import accounts
 router = APIRouter(tags=["accounts"], responses={**ERRORS, 409: ERRORS[404], 429: {"model": ErrorResponse}})
 
 Role = Literal["viewer", "operator", "admin"]
+# An id in a JSON body: exact in a double (2**53), so a client's JSON parser cannot round it
+# past the bound; no fleet, recording or dump id comes near it.
+BodyId = Annotated[int, Interval(ge=0, le=1 << 53)]
 Password = Annotated[str, StringConstraints(min_length=1, max_length=1024)]
 Secret = Annotated[str, StringConstraints(min_length=16, max_length=200, pattern=r"^[A-Za-z0-9_-]+$")]
 
@@ -176,7 +179,7 @@ def remove_member(fleet_id: SqlInt, name: OneLine, app: App, actor: Caller) -> l
 class TokenIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
-    fleet_id: SqlInt
+    fleet_id: BodyId
     name: OneLine = Field(description="what it is for, e.g. the ingest station's name")
     role: Role
 
@@ -222,7 +225,7 @@ class ShareIn(BaseModel):
     model_config = ConfigDict(extra="forbid")
 
     kind: Literal["recording", "dump"]
-    target_id: SqlInt
+    target_id: BodyId
     expires_in_s: Annotated[float, Interval(ge=60, le=accounts.SHARE_MAX_S)] = Field(
         default=7 * 86_400.0, description="how long the link works (a minute to a year; a week by default)"
     )

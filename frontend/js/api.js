@@ -21,6 +21,13 @@ import createClient from "../vendor/openapi-fetch/index.js";
  * @typedef {import("./contract.js").FlashProgress} FlashProgress
  * @typedef {import("./contract.js").LiveMessage} LiveMessage
  * @typedef {import("./contract.js").Me} Me
+ * @typedef {import("./contract.js").Fleet} Fleet
+ * @typedef {import("./contract.js").Member} Member
+ * @typedef {import("./contract.js").Token} Token
+ * @typedef {import("./contract.js").NewToken} NewToken
+ * @typedef {import("./contract.js").Share} Share
+ * @typedef {import("./contract.js").NewShare} NewShare
+ * @typedef {import("./contract.js").AuditEntry} AuditEntry
  */
 
 export class ApiError extends Error {
@@ -100,6 +107,46 @@ export const api = {
 
   /** Ends the session and clears its cookie. */
   signOut: () => ok(client.DELETE("/api/session")),
+
+  /** The fleets one is a member of, with one's role. @returns {Promise<Fleet[]>} */
+  fleets: () => ok(client.GET("/api/fleets")),
+
+  /** @param {number} fleetId @returns {Promise<Member[]>} */
+  members: (fleetId) => ok(client.GET("/api/fleets/{fleet_id}/members", { params: { path: { fleet_id: fleetId } } })),
+
+  /** @param {number} fleetId @param {string} name @param {"viewer" | "operator" | "admin"} role @returns {Promise<Member[]>} */
+  setMember: (fleetId, name, role) =>
+    ok(client.PUT("/api/fleets/{fleet_id}/members/{name}", { params: { path: { fleet_id: fleetId, name } }, body: { role } })),
+
+  /** @param {number} fleetId @param {string} name @returns {Promise<Member[]>} */
+  removeMember: (fleetId, name) =>
+    ok(client.DELETE("/api/fleets/{fleet_id}/members/{name}", { params: { path: { fleet_id: fleetId, name } } })),
+
+  /** @returns {Promise<Token[]>} */
+  tokens: () => ok(client.GET("/api/tokens")),
+
+  /** @param {number} fleetId @param {string} name @param {"viewer" | "operator" | "admin"} role @returns {Promise<NewToken>} */
+  createToken: (fleetId, name, role) => ok(client.POST("/api/tokens", { body: { fleet_id: fleetId, name, role } })),
+
+  /** @param {number} id @returns {Promise<Token>} */
+  revokeToken: (id) => ok(client.DELETE("/api/tokens/{token_id}", { params: { path: { token_id: id } } })),
+
+  /** @returns {Promise<Share[]>} */
+  shares: () => ok(client.GET("/api/shares")),
+
+  /**
+   * A read-only link to a recording or a dump, valid `expiresInS`.
+   * @param {"recording" | "dump"} kind @param {number} targetId @param {number} expiresInS
+   * @returns {Promise<NewShare>}
+   */
+  createShare: (kind, targetId, expiresInS) =>
+    ok(client.POST("/api/shares", { body: { kind, target_id: targetId, expires_in_s: expiresInS } })),
+
+  /** @param {number} id @returns {Promise<Share>} */
+  revokeShare: (id) => ok(client.DELETE("/api/shares/{share_id}", { params: { path: { share_id: id } } })),
+
+  /** @param {number} [limit] @returns {Promise<AuditEntry[]>} */
+  audit: (limit = 200) => ok(client.GET("/api/audit", { params: { query: { limit } } })),
 
   /** @returns {Promise<Board[]>} */
   boards: () => ok(client.GET("/api/boards")),

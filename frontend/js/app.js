@@ -12,6 +12,7 @@ import { api, toSignIn } from "./api.js";
 import * as fleet from "./fleet.js";
 import * as recording from "./recording.js";
 import * as live from "./live.js";
+import * as admin from "./admin.js";
 import { esc } from "./format.js";
 import { parseHash } from "./url.js";
 import { store } from "./store.js";
@@ -41,6 +42,7 @@ export function registerRoute(pattern, mount, nav, title) {
 registerRoute(/^\/$/, fleet.mount, "fleet", "mrec");
 registerRoute(/^\/recordings\/(\d+)$/, recording.mount, "fleet", "mrec · recording");
 registerRoute(/^\/live$/, live.mount, "live", "mrec · live");
+registerRoute(/^\/admin$/, admin.mount, "admin", "mrec · admin");
 
 const picker = /** @type {HTMLInputElement} */ (document.getElementById("file-picker"));
 /** @type {AppContext} */
@@ -141,6 +143,8 @@ function showWho(me) {
     who.innerHTML = `Signed in as <strong id="who-name">${esc(me.name)}</strong>${roles ? ` · ${roles}` : ""}`;
     const canUpload = me.kind !== "user" || me.fleets.some((f) => f.role !== "viewer");
     document.getElementById("upload-button").hidden = !canUpload;
+    const isAdmin = me.kind === "user" && me.fleets.some((f) => f.role === "admin");
+    document.querySelectorAll('[data-nav="admin"]').forEach((a) => /** @type {HTMLElement} */ (a).hidden = !isAdmin);
   }
   signOut.hidden = me.kind === "token";
   signOut.textContent = me.kind === "share" ? "Leave" : "Sign out";

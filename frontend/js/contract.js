@@ -17,6 +17,13 @@ export {};
  * @typedef {Schemas["SessionInfo"]} ViewerSession
  * @typedef {Schemas["PortInfo"]} PortInfo
  * @typedef {Schemas["Me"]} Me
+ * @typedef {Schemas["Fleet"]} Fleet
+ * @typedef {Schemas["Member"]} Member
+ * @typedef {Schemas["Token"]} Token
+ * @typedef {Schemas["NewToken"]} NewToken
+ * @typedef {Schemas["Share"]} Share
+ * @typedef {Schemas["NewShare"]} NewShare
+ * @typedef {Schemas["AuditEntry"]} AuditEntry
  */
 
 /**

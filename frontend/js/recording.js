@@ -10,6 +10,7 @@ import { PANELS, TRACE, SHOWN_FIELDS, formatValue, panelsFor, field } from "./fi
 import { Viewer3D } from "./viewer3d.js";
 import { replaceParams } from "./url.js";
 import { boardLabel } from "./fleet.js";
+import { store } from "./store.js";
 
 /**
  * @typedef {import("./contract.js").Recording} Recording
@@ -64,6 +65,32 @@ function nearestIndex(ts, t) {
  * @param {HTMLElement} el
  * @param {{match: RegExpMatchArray, params: URLSearchParams}} route
  */
+/** May whoever is signed in make share links? (an operator or admin somewhere; the server decides per fleet) */
+function canShare() {
+  const me = store.get().user;
+  return Boolean(me && me.kind !== "share" && me.fleets.some((f) => f.role !== "viewer"));
+}
+
+/** The Share… button: a read-only link for a week, shown once with its expiry.
+ * @param {HTMLElement} el @param {number} id */
+function wireShare(el, id) {
+  const button = el.querySelector("#share-button");
+  const out = /** @type {HTMLElement | null} */ (el.querySelector("#share-out"));
+  if (!button || !out) return;
+  button.addEventListener("click", async () => {
+    out.hidden = false;
+    out.textContent = "Making a link…";
+    try {
+      const share = await api.createShare("recording", id, 7 * 86400);
+      out.innerHTML = `Read-only link until ${esc(utc(share.expires_at))} (an admin can revoke it):
+        <input class="share-url" readonly value="${esc(share.url)}">`;
+      /** @type {HTMLInputElement} */ (out.querySelector("input")).select();
+    } catch (err) {
+      out.textContent = err.message;
+    }
+  });
+}
+
 export async function mount(el, { match, params }) {
   const id = Number(match[1]);
   el.innerHTML = `<p class="muted">Loading recording ${id}…</p>`;
@@ -95,7 +122,8 @@ export async function mount(el, { match, params }) {
       <div class="exports muted">Export:
         <a href="${exportPath.csv}" download>CSV</a> ·
         <a href="${exportPath.gpx}" download>GPX</a> ·
-        <a href="${exportPath.geojson}" download>GeoJSON</a></div>
+        <a href="${exportPath.geojson}" download>GeoJSON</a>${canShare() ? ` · <button type="button" class="link-button" id="share-button" title="A read-only link to this recording for someone without an account (valid a week)">Share…</button>` : ""}
+        <div id="share-out" class="notice" hidden></div></div>
     </div>
     <section class="panel" id="segments" style="padding:.55rem .8rem"><div class="panel-head" style="margin-bottom:.2rem"><h2 style="font-size:.95rem">${rec.dump_id != null ? "Segments on this board's dump" : "This board's recordings"}</h2><span class="muted hint"></span></div>
       <div class="timeline"></div><div class="timeline-axis"><span></span><div class="seg-legend"></div><span></span></div></section>
@@ -118,6 +146,7 @@ export async function mount(el, { match, params }) {
       </div>
       <div class="col">${panelsHtml()}</div>
     </div>`;
+  wireShare(el, id);
 
   /** @type {import("./contract.js").Series} */
   let body;

@@ -15,7 +15,9 @@ import pytest
 from backend_testkit import make_dump, process_queue, upload
 from server_testkit import ServerThread, stop_process
 
+from backend.permissions import Actor
 from backend.settings import load_settings
+from backend.usecases import accounts
 
 HERE = Path(__file__).resolve().parent
 SERIAL = 4301
@@ -36,7 +38,9 @@ def served(tmp_path_factory):
         cal = Calibration.identity(SERIAL).next_version().as_dict()
         r = client.put(f"/api/boards/{SERIAL}/calibration", json=cal, params={"reprocess": "false"})
         assert r.status_code == 200, r.text
-        yield srv, client
+        # An admin's API token: a session cookie would end when Schemathesis calls DELETE /api/session
+        token, _ = accounts.create_token(srv.application, Actor.cli(), 1, "schemathesis", "admin")
+        yield srv, client, token
 
 
 def test_schemathesis_finds_no_failure(served, tmp_path):
@@ -44,7 +48,7 @@ def test_schemathesis_finds_no_failure(served, tmp_path):
     coverage, fuzzing and stateful phases with every check: no 500, every status and media
     type documented, bodies as the schema says, schema-valid requests accepted and invalid
     ones refused, `Allow` right on 405s."""
-    srv, _ = served
+    srv, _, token = served
     cmd = [
         str(Path(sys.executable).with_name("schemathesis")),
         "--config-file",
@@ -65,6 +69,14 @@ def test_schemathesis_finds_no_failure(served, tmp_path):
         "--no-color",
         "--request-timeout",
         "120",
+        "--header",
+        f"Authorization: Bearer {token}",
+        # what would revoke its own token or delete the fused dump the other operations read:
+        # tests/backend/test_accounts.py covers them
+        "--exclude-name",
+        "DELETE /api/tokens/{token_id}",
+        "--exclude-name",
+        "DELETE /api/dumps/{dump_id}",
     ]
     proc = subprocess.Popen(cmd, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     try:
@@ -81,7 +93,7 @@ def test_the_calibration_body_schema_is_what_the_server_takes(served):
     schema refuses is refused by the server too, in the error shape."""
     from fusion.calibration import Calibration
 
-    _, client = served
+    _, client, _ = served
     spec = client.get("/openapi.json").json()
     body = spec["paths"]["/api/boards/{serial}/calibration"]["put"]["requestBody"]["content"]["application/json"][
         "schema"
@@ -109,7 +121,7 @@ def test_the_calibration_body_schema_is_what_the_server_takes(served):
 
 
 def test_the_upload_body_is_in_the_schema_and_required(served):
-    _, client = served
+    _, client, _ = served
     post = client.get("/openapi.json").json()["paths"]["/api/dumps"]["post"]
     body = post["requestBody"]
     assert body["required"] is True
@@ -123,13 +135,13 @@ def test_a_time_the_schema_refuses_is_refused(served, value):
     """start/end are RFC 3339 date-times or integer epoch milliseconds, as /openapi.json says;
     a date alone, a space for the T, a time without offset were taken before and are not
     date-times."""
-    _, client = served
+    _, client, _ = served
     r = client.get("/api/recordings", params={"start": value})
     assert r.status_code == 400 and r.json()["error"]["code"] == "bad_time", r.text
 
 
 def test_times_the_schema_allows_are_taken(served):
-    _, client = served
+    _, client, _ = served
     for value in (
         "2026-12-16T14:52:00Z",
         "2026-12-16T14:52:00.123456789+05:30",
@@ -142,7 +154,7 @@ def test_times_the_schema_allows_are_taken(served):
 
 @pytest.mark.parametrize("fields", ["", "roll_deg,", "roll_deg, pitch_deg", "roll_deg,,pitch_deg", ".exe"])
 def test_fields_outside_the_pattern_are_refused(served, fields):
-    _, client = served
+    _, client, _ = served
     rec = client.get("/api/recordings").json()[0]["id"]
     for path in ("series", "export.csv", "export.parquet"):
         r = client.get(f"/api/recordings/{rec}/{path}", params={"fields": fields})
@@ -153,7 +165,7 @@ def test_fields_outside_the_pattern_are_refused(served, fields):
 def test_the_viewers_errors_are_documented_in_the_shape_they_have(served):
     """The viewer's 422 was documented as FastAPI's {detail} while it answers {error}, and its
     400 not at all (Schemathesis skips the viewer: each session starts a 3D server)."""
-    _, client = served
+    _, client, _ = served
     spec = client.get("/openapi.json").json()
     for path, method in (
         ("/api/viewer/sessions", "post"),

@@ -18,8 +18,9 @@ from pathlib import Path
 import httpx
 import pytest
 from backend_testkit import REPO, free_port, make_dump, upload
-from server_testkit import ServerThread, mrec_cmd, stop_process
+from server_testkit import ServerThread, admin_session, mrec_cmd, stop_process
 
+from backend.settings import load_settings
 from backend.store import connect
 
 PATIENCE_S = 300.0  # how long a loaded machine may take to start a server or a worker; not a timing check
@@ -74,7 +75,8 @@ def test_serve_starts_on_a_port_in_time_wait_cleans_tmp_and_restarts_a_killed_wo
             text=True,
         )
         try:
-            with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30) as c:
+            cookies = admin_session(load_settings(data_dir))  # the kit's admin, made as the CLI would
+            with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30, cookies=cookies) as c:
                 first = _until(
                     "the server answers",
                     lambda: (
@@ -112,8 +114,8 @@ def test_a_stalled_upload_is_dropped_and_keeps_nothing(settings):
         head = (f'--{boundary}\r\nContent-Disposition: form-data; name="file"; filename="d.bin"\r\n\r\n').encode()
         with socket.create_connection(("127.0.0.1", srv.port)) as s:
             s.sendall(
-                f"POST /api/dumps HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: multipart/form-data; "
-                f"boundary={boundary}\r\nContent-Length: 5000000\r\n\r\n".encode()
+                f"POST /api/dumps HTTP/1.1\r\nHost: 127.0.0.1\r\nCookie: {srv.ws_headers['Cookie']}\r\n"
+                f"Content-Type: multipart/form-data; boundary={boundary}\r\nContent-Length: 5000000\r\n\r\n".encode()
                 + head
                 + b"\x00" * 50_000
             )

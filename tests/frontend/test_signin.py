@@ -75,3 +75,26 @@ def test_a_share_link_opens_the_recording_read_only_without_an_account(server, c
     assert not page.locator("#upload-button").is_visible()
     assert page.evaluate("fetch('/api/boards/2002').then((r) => r.status)") == 404
     assert rp.outside_requests() == [] and rp.errors == []
+
+
+def test_the_admin_page_lists_members_makes_a_token_once_and_shows_the_audit_log(
+    server, two_fleets, make_page, output_dir
+):
+    rp = make_page(1280, 900)
+    page = rp.page
+    page.goto(server.url + "/#/")
+    page.locator('[data-nav="admin"]').click()
+    page.locator('#members tr[data-name="admin"]').wait_for()
+    page.locator("#audit-table").get_by_text("dump.upload").first.wait_for()
+    assert "olga" not in page.locator("#members").inner_text(), "only the fleets one administers"
+    page.fill('#token-form input[name="name"]', "station 7")
+    page.click('#token-form button[type="submit"]')
+    secret = page.locator("#new-token .secret").inner_text()
+    assert secret.startswith("mrec_")
+    page.screenshot(path=str(output_dir / "admin-1280x900.png"), full_page=True)
+    page.locator("#tokens-table tr[data-token] [data-revoke]").first.click()
+    page.locator("#tokens-table").get_by_text("revoked").wait_for()
+    assert page.locator("#new-token").count() == 0, "the token is shown once"
+    with httpx.Client(base_url=server.url, timeout=60, headers={"Authorization": f"Bearer {secret}"}) as t:
+        assert t.get("/api/boards").status_code == 401
+    assert rp.outside_requests() == [] and rp.errors == []
