@@ -61,6 +61,20 @@ def _answer_unrouted(app: FastAPI, routes: list) -> None:
         app.add_api_route(
             f"{prefix}/{{rest:path}}", unrouted, methods=list(_METHODS), include_in_schema=False, name="unrouted"
         )
+    # A literal path that a parameter route also matches (/api/dumps/rejected and DELETE
+    # /api/dumps/{dump_id}): the methods only the parameter route has are 405 here, answered
+    # before that route would try "rejected" as an id (422).
+    for route in [r for r in routes if isinstance(r, Route) and "{" not in r.path]:
+        shadowing = {
+            m
+            for r in routes
+            if isinstance(r, Route) and "{" in r.path and r.path_regex.match(route.path)
+            for m in r.methods or ()
+        }
+        extra = shadowing - set(route.methods or ()) - {"HEAD"}
+        if extra:
+            app.add_api_route(route.path, unrouted, methods=sorted(extra), include_in_schema=False, name="unrouted")
+            app.router.routes.insert(0, app.router.routes.pop())
 
 
 _METHODS = "GET HEAD POST PUT PATCH DELETE OPTIONS TRACE".split()

@@ -155,17 +155,18 @@ class SqliteAccounts(Repository):
             )
 
     def session_user(self, secret_sha256: str, *, one_time: bool = False) -> dict | None:
-        """The user of a live session (a one-time sign-in secret is used up by the lookup)."""
+        """The user of a live session (a one-time sign-in secret is used up by the lookup, in a
+        write transaction; a session's lookup is a plain read, as every request makes one)."""
+        sql = (
+            "SELECT u.* FROM sessions s JOIN users u ON u.id = s.user_id "
+            "WHERE s.secret_sha256 = ? AND s.expires_at_s > ? AND s.one_time = ?"
+        )
+        params = [secret_sha256, time.time(), int(one_time)]
+        if not one_time:
+            return next(self._db.query(sql, params), None)
         with self._connections.transaction() as db:
-            row = next(
-                db.query(
-                    "SELECT u.* FROM sessions s JOIN users u ON u.id = s.user_id "
-                    "WHERE s.secret_sha256 = ? AND s.expires_at_s > ? AND s.one_time = ?",
-                    [secret_sha256, time.time(), int(one_time)],
-                ),
-                None,
-            )
-            if row is not None and one_time:
+            row = next(db.query(sql, params), None)
+            if row is not None:
                 db.execute("DELETE FROM sessions WHERE secret_sha256 = ?", [secret_sha256])
         return row
 

@@ -120,7 +120,8 @@ def test_a_stalled_upload_is_dropped_and_keeps_nothing(settings):
                 + b"\x00" * 50_000
             )
             answer = b""
-            while b"\r\n\r\n" not in answer:  # then nothing more is sent
+            s.settimeout(120)  # a guard against a hang only
+            while b"upload_stalled" not in answer:  # the head and the body may come in two reads
                 chunk = s.recv(65536)
                 if not chunk:
                     break
