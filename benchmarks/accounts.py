@@ -63,16 +63,15 @@ def main() -> None:
                 )
                 print(f"POST /api/session (sign-in): {ms:.0f} ms median of 5")
             token, _ = accounts.create_token(srv.application, Actor.cli(), 1, "bench", "viewer")
-            with srv.client() as c:
-                c.get("/api/boards")
-                print(
-                    f"GET /api/boards, session cookie: {_median_ms(lambda: c.get('/api/boards'), args.requests):.2f} ms median of {args.requests}"
-                )
-            with httpx.Client(base_url=srv.url, timeout=60, headers={"Authorization": f"Bearer {token}"}) as c:
-                c.get("/api/boards")
-                print(
-                    f"GET /api/boards, API token: {_median_ms(lambda: c.get('/api/boards'), args.requests):.2f} ms median of {args.requests}"
-                )
+            cookie = srv.client()
+            bearer = httpx.Client(base_url=srv.url, timeout=60, headers={"Authorization": f"Bearer {token}"})
+            with cookie, bearer:
+                for c in (cookie, bearer):
+                    c.get("/api/boards")
+                for _ in range(2):  # alternated, so that a load on the shared machine falls on both
+                    for what, c in (("session cookie", cookie), ("API token", bearer)):
+                        ms = _median_ms(lambda c=c: c.get("/api/boards"), args.requests)
+                        print(f"GET /api/boards, {what}: {ms:.2f} ms median of {args.requests}")
         with ServerThread(settings, signed_in=False, policy=allow_all) as srv, srv.client() as c:
             c.get("/api/boards")
             print(
