@@ -127,15 +127,15 @@ def test_every_route_without_credentials_is_refused_with_401(settings):
     (a WebSocket closes with 4401), except sign-in, health, static files and share-link reads."""
     with ServerThread(settings, signed_in=False) as srv, httpx.Client(base_url=srv.url, timeout=60) as c:
         routes = _routes(srv.app)
-        http = [(m, r.path) for r in routes if isinstance(r, APIRoute) for m in sorted(r.methods - {"HEAD"})]
+        http = [(m, r.path, r.name) for r in routes if isinstance(r, APIRoute) for m in sorted(r.methods - {"HEAD"})]
         assert len(http) >= 40
         checked = 0
-        for method, path in http:
+        for method, path, name in http:
             kwargs = {"json": BODIES[(method, path)]} if (method, path) in BODIES else {}
             if (method, path) == ("POST", "/api/dumps"):
                 kwargs = {"files": {"file": ("d.bin", make_dump(serial=1001), "application/octet-stream")}}
             r = c.request(method, _url(path), **kwargs)
-            if path.endswith("{rest:path}"):  # the catch-all: nothing there, 404 or 405
+            if name == "unrouted":  # the catch-alls (backend/app.py): nothing there, 404 or 405
                 assert r.status_code in (404, 405), (method, path, r.status_code)
             elif (method, path) in OPEN:
                 assert r.status_code in (200, 204, 401, 404), (method, path, r.status_code)

@@ -27,6 +27,16 @@ SERIES_QUERY = (
 )
 
 
+def _sign_in_link(server) -> str:
+    """A one-time sign-in link for the kit's admin (Firefox gets its own session by visiting it)."""
+    from server_testkit import ADMIN
+
+    from backend.permissions import Actor
+    from backend.usecases import accounts
+
+    return f"{server.url}/api/session/link/{accounts.sign_in_link(server.application, Actor.cli(), ADMIN)}"
+
+
 def test_fleet_and_recording_pages_draw_in_firefox(server, client, worker, dump_image, output_dir):
     if not FIREFOX.exists() or shutil.which("node") is None or not (CHECK / "node_modules" / "puppeteer-core").exists():
         pytest.skip("Firefox ESR, node or puppeteer-core missing (`make test` installs them)")
@@ -36,7 +46,7 @@ def test_fleet_and_recording_pages_draw_in_firefox(server, client, worker, dump_
     n_served = len(client.get(f"/api/recordings/{rec_id}/series?{SERIES_QUERY}").json()["t_s"])
 
     run = subprocess.run(
-        ["node", str(CHECK / "check_dashboard.mjs"), server.url, str(rec_id), str(output_dir)],
+        ["node", str(CHECK / "check_dashboard.mjs"), server.url, str(rec_id), str(output_dir), _sign_in_link(server)],
         capture_output=True,
         text=True,
         timeout=600,

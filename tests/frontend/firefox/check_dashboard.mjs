@@ -1,10 +1,11 @@
 // The dashboard in Debian's Firefox ESR: the fleet page lists the recording, the recording
 // page draws its charts, the live route shows its charts and ports (same document).
 // Prints one JSON line for tests/frontend/test_firefox.py to judge.
-// Usage: node check_dashboard.mjs BASE_URL RECORDING_ID SCREENSHOT_DIR
+// Usage: node check_dashboard.mjs BASE_URL RECORDING_ID SCREENSHOT_DIR [SIGN_IN_URL]
+// (SIGN_IN_URL: a one-time sign-in link, visited first so the pages are signed in)
 import puppeteer from "puppeteer-core";
 
-const [base, recordingId, shots] = process.argv.slice(2);
+const [base, recordingId, shots, signIn] = process.argv.slice(2);
 const browser = await puppeteer.launch({
   browser: "firefox",
   executablePath: "/usr/bin/firefox-esr",
@@ -30,6 +31,7 @@ try {
     const url = new URL(r.url());
     if (!["data:", "blob:", "about:"].includes(url.protocol) && url.hostname !== "127.0.0.1") result.outside.push(r.url());
   });
+  if (signIn) await page.goto(signIn, { waitUntil: "networkidle0" }); // sets the session cookie, then to /
   await page.goto(`${base}/`, { waitUntil: "networkidle0" });
   await page.waitForSelector(`a[href$="recordings/${recordingId}"]`, { timeout: 120000 });
   result.fleet_links = await page.$$eval('a[href*="recordings/"]', (as) => as.length);
