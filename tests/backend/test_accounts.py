@@ -372,3 +372,15 @@ def test_the_cli_manages_users_and_tokens_and_ingests_to_a_remote_server(site, s
         assert c.get(link.stdout.strip()).status_code == 303
         assert c.get(f"{url}/api/session").json()["name"] == "carla"
     assert mrec("users", "remove", "carla").exit_code == 0
+
+
+def test_the_secure_cookies_setting_marks_the_session_cookie_secure(settings):
+    """Behind a TLS proxy mrec sees plain HTTP: the setting (MREC_SECURE_COOKIES) says so."""
+    from dataclasses import replace
+
+    with ServerThread(replace(settings, secure_cookies=True)) as srv:
+        accounts.set_password(srv.application, Actor.cli(), "admin", PASSWORD)
+        with httpx.Client(base_url=srv.url, timeout=60) as c:
+            r = c.post("/api/session", json={"name": "admin", "password": PASSWORD})
+        assert r.status_code == 200
+        assert "secure" in r.headers["set-cookie"].lower().split("; ")
