@@ -256,7 +256,7 @@ def get_dump(dump_id: SqlInt, app: App, actor: Caller) -> Dump:
 
 @router.delete("/{dump_id}", status_code=204, responses={409: ERRORS[404]})
 def delete_dump(dump_id: SqlInt, app: App, actor: Caller) -> Response:
-    """Delete the dump with its recordings, jobs and raw bytes (an admin of its fleet; audited).
+    """The dump is deleted with its recordings, jobs and raw bytes (an admin of its fleet; audited).
     A dump being fused right now is 409: try again when its job has ended."""
     dumps.delete_dump(app, actor, dump_id)
     return Response(status_code=204)

@@ -131,7 +131,7 @@ def register(app: typer.Typer) -> None:
     @users.command("fleets")
     def fleets(
         ctx: typer.Context,
-        add: str | None = typer.Option(None, "--add", help="Create a fleet with this name first."),
+        add: str | None = typer.Option(None, "--add", help="Make a fleet with this name first."),
         data_dir: Path | None = DataDir,
     ) -> None:
         """List the fleets (with --add NAME: create one first). Exit 3 if the name is taken."""
@@ -158,7 +158,7 @@ def register(app: typer.Typer) -> None:
         secret = _run(ctx, data_dir, lambda application, actor: accounts.sign_in_link(application, actor, name))
         typer.echo(f"{url.rstrip('/')}/api/session/link/{secret}")
 
-    @tokens.command("create")
+    @tokens.command()  # "create", from the function's name
     def create(
         ctx: typer.Context,
         name: str = typer.Argument(..., help="What it is for, e.g. the ingest station's name."),
@@ -166,7 +166,7 @@ def register(app: typer.Typer) -> None:
         fleet: str = typer.Option("default", "--fleet"),
         data_dir: Path | None = DataDir,
     ) -> None:
-        """Create an API token and print it, this once (`mrec ingest --server URL --token TOKEN`)."""
+        """Make an API token and print it, this once (`mrec ingest --server URL --token TOKEN`)."""
         from backend.usecases import accounts
 
         def work(application, actor):

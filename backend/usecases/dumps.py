@@ -174,7 +174,7 @@ def reprocess_dump(app: App, actor: Actor, dump_id: int) -> dict:
 
 
 def delete_dump(app: App, actor: Actor, dump_id: int) -> dict:
-    """Delete a dump with its recordings, samples and jobs, and its raw bytes (an admin of its
+    """The dump goes, with its recordings, samples and jobs, and its raw bytes (an admin of its
     fleet): the dump's row as it was. Its boards and their calibrations stay."""
     app.permissions.require(actor, "dump.delete", Resource("dump", dump_id))
     dump = app.store.dumps.delete(dump_id)

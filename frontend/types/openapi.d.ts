@@ -382,7 +382,7 @@ export interface paths {
         post?: never;
         /**
          * Delete Dump
-         * @description Delete the dump with its recordings, jobs and raw bytes (an admin of its fleet; audited).
+         * @description The dump is deleted with its recordings, jobs and raw bytes (an admin of its fleet; audited).
          *     A dump being fused right now is 409: try again when its job has ended.
          */
         delete: operations["delete_dump_api_dumps__dump_id__delete"];
