@@ -26,6 +26,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match, Route
 
 from backend.api import (
+    accounts,
     boards,
     bursts,
     calibrations,
@@ -44,13 +45,13 @@ from backend.api.origins import RequestGuard
 from backend.api.schemas import add_message_schemas
 from backend.application import Application
 from backend.errors import ServiceError, disk_full_error, storage_full
-from backend.permissions import Actor, Policy, allow_all
+from backend.permissions import Actor, Policy
 from backend.settings import Settings
 from backend.usecases import service
 
 log = logging.getLogger("mrec.app")
 
-ROUTERS = [health, boards, calibrations, dumps, bursts, trips, events, reports, recordings, jobs, viewer, live]
+ROUTERS = [health, accounts, boards, calibrations, dumps, bursts, trips, events, reports, recordings, jobs, viewer, live]
 
 
 def _answer_unrouted(app: FastAPI, routes: list) -> None:
@@ -59,13 +60,11 @@ def _answer_unrouted(app: FastAPI, routes: list) -> None:
     them, and every 405 said `Allow: GET, HEAD`, even for a POST-only path."""
 
     async def unrouted(request: Request):
+        partial = [r for r in routes if isinstance(r, Route) and r.matches(request.scope)[0] is Match.PARTIAL]
+        literal = [r for r in partial if r.path == request.url.path]  # /api/dumps/rejected, not /api/dumps/{dump_id}
         allowed = set()
-        for route in routes:
-            if not isinstance(route, Route):
-                continue
-            match, _ = route.matches(request.scope)
-            if match is Match.PARTIAL:
-                allowed |= set(route.methods or ())
+        for route in literal or partial:
+            allowed |= set(route.methods or ())
         if allowed:
             raise StarletteHTTPException(
                 405,
@@ -74,16 +73,30 @@ def _answer_unrouted(app: FastAPI, routes: list) -> None:
             )
         raise StarletteHTTPException(404, f"no such endpoint: {request.url.path}")
 
-    for prefix in ("/api", "/viewer"):
+    for prefix in ("/api", "/viewer", "/share"):
         app.add_api_route(
             f"{prefix}/{{rest:path}}", unrouted, methods=list(_METHODS), include_in_schema=False, name="unrouted"
         )
+    # A literal path that a parameter route also matches (/api/dumps/rejected and DELETE
+    # /api/dumps/{dump_id}): the methods only the parameter route has are 405 here, answered
+    # before that route would try "rejected" as an id (422).
+    for route in [r for r in routes if isinstance(r, Route) and "{" not in r.path]:
+        shadowing = {
+            m
+            for r in routes
+            if isinstance(r, Route) and "{" in r.path and r.path_regex.match(route.path)
+            for m in r.methods or ()
+        }
+        extra = shadowing - set(route.methods or ()) - {"HEAD"}
+        if extra:
+            app.add_api_route(route.path, unrouted, methods=sorted(extra), include_in_schema=False, name="unrouted")
+            app.router.routes.insert(0, app.router.routes.pop())
 
 
 _METHODS = "GET HEAD POST PUT PATCH DELETE OPTIONS TRACE".split()
 
 
-def create_app(settings: Settings, *, policy: Policy = allow_all) -> FastAPI:
+def create_app(settings: Settings, *, policy: Policy | None = None) -> FastAPI:
     application = Application(settings, policy=policy)
 
     @contextlib.asynccontextmanager

@@ -49,6 +49,8 @@ class Settings:
     serial_ports: tuple[str, ...] = ()  # configured ports shown beside the detected ones (and the only URLs allowed)
     allowed_hosts: tuple[str, ...] = ()  # Host names answered beside the loopback names and the bound host
     allowed_origins: tuple[str, ...] = ()  # other origins whose pages may change things ("https://mrec.example")
+    session_days: float = 14.0  # a sign-in lasts this long
+    secure_cookies: bool = False  # always mark the session cookie Secure (behind a TLS proxy); HTTPS requests always do
     frontend_dir: Path = field(default=_REPO_FRONTEND)
     calibration_interval_days: float = 365.0  # a board's calibration is due this long after it was installed
 
@@ -110,6 +112,16 @@ def _read_file(path: Path) -> dict:
     return data
 
 
+def _flag(value) -> bool:
+    if isinstance(value, bool):
+        return value
+    if str(value).strip().lower() in ("1", "true", "yes", "on"):
+        return True
+    if str(value).strip().lower() in ("0", "false", "no", "off", ""):
+        return False
+    raise ValueError(f"not a yes/no setting: {value!r}")
+
+
 def load_settings(data_dir: str | os.PathLike | None = None, **overrides) -> Settings:
     """Settings for one process. Keyword overrides (from command-line options) win over
     the environment, which wins over settings.json, which wins over the defaults."""
@@ -156,6 +168,8 @@ def load_settings(data_dir: str | os.PathLike | None = None, **overrides) -> Set
         serial_ports=tuple(dict.fromkeys(ports)),
         allowed_hosts=listed("allowed_hosts", "MREC_ALLOWED_HOSTS"),
         allowed_origins=listed("allowed_origins", "MREC_ALLOWED_ORIGINS"),
+        session_days=pick("session_days", "MREC_SESSION_DAYS", float, 14.0),
+        secure_cookies=pick("secure_cookies", "MREC_SECURE_COOKIES", _flag, False),
         frontend_dir=Path(pick("frontend_dir", "MREC_FRONTEND_DIR", str, str(_REPO_FRONTEND))),
         calibration_interval_days=pick("calibration_interval_days", "MREC_CALIBRATION_INTERVAL_DAYS", float, 365.0),
     )

@@ -9,7 +9,7 @@ so that another store (PostgreSQL) can be added without touching them.
 """
 
 from backend.store.db import connect, open_db
-from backend.store.interface import Boards, Dumps, JobQueue, Recordings, Store, Trips, Workers
+from backend.store.interface import Accounts, Boards, Dumps, JobQueue, Recordings, Store, Trips, Workers
 from backend.store.jobs import LeaseLost
 from backend.store.recordings import SegmentResult, summarise
 from backend.store.samples import COLUMN_DTYPES, UnknownField
@@ -17,6 +17,7 @@ from backend.store.sqlite import SqliteStore
 from backend.store.trips import EventRow, TripWrite
 
 __all__ = [
+    "Accounts",
     "Boards",
     "COLUMN_DTYPES",
     "Dumps",

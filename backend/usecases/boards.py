@@ -11,7 +11,7 @@ from backend.usecases.trips import reevaluate_board
 def list_boards(app: App, actor: Actor) -> list[dict]:
     """Every board with its last dump, calibration version and counts."""
     app.permissions.require(actor, "board.read", Resource("board"))
-    return app.store.boards.summaries()
+    return app.store.boards.summaries(fleet_ids=app.permissions.fleets(actor, "board.read"))
 
 
 def get_board(app: App, actor: Actor, serial: int) -> dict:
@@ -39,7 +39,7 @@ def edit_board(
     (a transport.profiles name, "" for the default), its stored trips judged again."""
     app.permissions.require(actor, "board.edit", Resource("board", serial))
     if create:
-        app.store.boards.get_or_create(serial)
+        app.store.boards.get_or_create(serial, app.permissions.home_fleet(actor, "board.edit"))
     if transport_profile:
         from transport import ProfileError, get_profile
 

@@ -20,6 +20,14 @@ export {};
  * @typedef {Schemas["BurstSamples"]} BurstSamples
  * @typedef {Schemas["Highlight"]} Highlight
  * @typedef {Schemas["EventOut"]} Event
+ * @typedef {Schemas["Me"]} Me
+ * @typedef {Schemas["Fleet"]} Fleet
+ * @typedef {Schemas["Member"]} Member
+ * @typedef {Schemas["Token"]} Token
+ * @typedef {Schemas["NewToken"]} NewToken
+ * @typedef {Schemas["Share"]} Share
+ * @typedef {Schemas["NewShare"]} NewShare
+ * @typedef {Schemas["AuditEntry"]} AuditEntry
  */
 
 /**

@@ -102,8 +102,12 @@ def test_demo_starts_everything_and_stops_cleanly(tmp_path):
             if "open http://" in line:
                 url = line.split("open ", 1)[1].split()[0]
                 break
-        assert url == f"http://127.0.0.1:{port}/"
-        with httpx.Client(base_url=url, timeout=30) as c:
+        base = f"http://127.0.0.1:{port}/"
+        assert url.startswith(base + "api/session/link/"), url  # a one-time sign-in link
+        with httpx.Client(base_url=base, timeout=30) as c:
+            assert c.get("/api/dumps").status_code == 401  # not signed in yet
+            assert c.get(url).status_code == 303  # the link signs in (its cookie kept by the client)
+            assert c.get(url).status_code == 401  # once
             deadline = time.monotonic() + 600
             while time.monotonic() < deadline:
                 dumps = c.get("/api/dumps").json()
@@ -205,7 +209,7 @@ def test_calibrate_install_goes_through_the_same_use_case_as_the_api(tmp_path, d
     assert r.exit_code == 0, r.output
     assert f"board {serial}: calibration version 1 installed" in r.output and "1 dump(s) queued" in r.output
     assert run_here("calibrate", str(cube), "--data-dir", str(data_dir)).exit_code == 2, "--out or --install"
-    with ServerThread(settings) as srv, httpx.Client(base_url=srv.url, timeout=60) as c:
+    with ServerThread(settings) as srv, srv.client() as c:
         (installed,) = c.get(f"/api/boards/{serial}/calibrations").json()
         assert installed["version"] == 1 and installed["note"] == "mrec calibrate cube.bin"
         assert installed["calibration"]["board_serial"] == serial and installed["calibration"]["version"] == 1

@@ -20,8 +20,9 @@ from pathlib import Path
 import httpx
 import pytest
 from backend_testkit import REPO, free_port, make_dump, upload
-from server_testkit import ServerThread, mrec_cmd, stop_process
+from server_testkit import ServerThread, admin_session, mrec_cmd, stop_process
 
+from backend.settings import load_settings
 from backend.store import connect
 
 PATIENCE_S = 300.0  # how long a loaded machine may take to start a server or a worker; not a timing check
@@ -76,7 +77,8 @@ def test_serve_starts_on_a_port_in_time_wait_cleans_tmp_and_restarts_a_killed_wo
             text=True,
         )
         try:
-            with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30) as c:
+            cookies = admin_session(load_settings(data_dir))  # the kit's admin, made as the CLI would
+            with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30, cookies=cookies) as c:
                 first = _until(
                     "the server answers",
                     lambda: (
@@ -114,13 +116,14 @@ def test_a_stalled_upload_is_dropped_and_keeps_nothing(settings):
         head = (f'--{boundary}\r\nContent-Disposition: form-data; name="file"; filename="d.bin"\r\n\r\n').encode()
         with socket.create_connection(("127.0.0.1", srv.port)) as s:
             s.sendall(
-                f"POST /api/dumps HTTP/1.1\r\nHost: 127.0.0.1\r\nContent-Type: multipart/form-data; "
-                f"boundary={boundary}\r\nContent-Length: 5000000\r\n\r\n".encode()
+                f"POST /api/dumps HTTP/1.1\r\nHost: 127.0.0.1\r\nCookie: {srv.ws_headers['Cookie']}\r\n"
+                f"Content-Type: multipart/form-data; boundary={boundary}\r\nContent-Length: 5000000\r\n\r\n".encode()
                 + head
                 + b"\x00" * 50_000
             )
             answer = b""
-            while b"\r\n\r\n" not in answer:  # the head, then its body (Content-Length bytes)
+            s.settimeout(120)  # a guard against a hang only
+            while b"upload_stalled" not in answer:  # the head and the body may come in two reads
                 chunk = s.recv(65536)
                 if not chunk:
                     break
@@ -136,7 +139,7 @@ def test_a_stalled_upload_is_dropped_and_keeps_nothing(settings):
         assert answer.startswith(b"HTTP/1.1 408"), answer[:200]
         assert json.loads(body)["error"]["code"] == "upload_stalled", body
         assert list(settings.tmp_dir.iterdir()) == []
-        with httpx.Client(base_url=srv.url) as c:
+        with srv.client() as c:
             assert c.get("/api/dumps").json() == []
 
 
@@ -152,7 +155,7 @@ def test_a_file_larger_than_the_chip_is_refused_without_being_kept(client, setti
 
 def test_rejected_uploads_are_bounded_in_size_and_age(settings):
     small = replace(settings, rejected_max_bytes=25_000, rejected_max_age_days=1.0)
-    with ServerThread(small) as srv, httpx.Client(base_url=srv.url, timeout=60) as c:
+    with ServerThread(small) as srv, srv.client() as c:
         for i in range(3):  # three different 10 kB text files: only the newest two fit
             assert upload(c, (f"not a dump {i}\n" * 800).encode(), f"notes-{i}.txt").status_code == 422
         kept = c.get("/api/dumps/rejected").json()
@@ -197,7 +200,7 @@ def _fill(disk: Path) -> Path:
 def test_a_full_disk_is_507_and_the_worker_waits_for_room(tmp_path, settings):
     with _small_disk(tmp_path / "disk", 40) as disk:
         small = replace(settings, data_dir=disk / "data")
-        with ServerThread(small) as srv, httpx.Client(base_url=srv.url, timeout=60) as c:
+        with ServerThread(small) as srv, srv.client() as c:
             dump = make_dump(serial=4602, segments=(600,))
             filler = _fill(disk)
             r = upload(c, dump)
