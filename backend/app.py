@@ -51,7 +51,21 @@ from backend.usecases import service
 
 log = logging.getLogger("mrec.app")
 
-ROUTERS = [health, accounts, boards, calibrations, dumps, bursts, trips, events, reports, recordings, jobs, viewer, live]
+ROUTERS = [
+    health,
+    accounts,
+    boards,
+    calibrations,
+    dumps,
+    bursts,
+    trips,
+    events,
+    reports,
+    recordings,
+    jobs,
+    viewer,
+    live,
+]
 
 
 def _answer_unrouted(app: FastAPI, routes: list) -> None:

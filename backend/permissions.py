@@ -60,7 +60,7 @@ ROLE_ACTIONS: dict[str, frozenset[str]] = {
     ),
     "operator": frozenset(
         {"dump.upload", "dump.reprocess", "live.control", "board.download_flash", "recording.record"}
-        | {"board.calibrate", "share.create"}
+        | {"board.calibrate", "share.create", "event.review"}
     ),
     "admin": frozenset({"board.edit", "dump.delete", "fleet.manage", "token.manage", "share.manage", "audit.read"}),
 }
@@ -70,7 +70,7 @@ ANYONE = frozenset({"service.health", "account.sign_in"})
 TRUSTED_KINDS = frozenset({"cli", "system", "worker"})
 # Resource kinds that belong to a fleet (resolved through the store); the others (serial
 # ports, live sessions, 3D views, rejected uploads) need the role in some fleet.
-FLEET_KINDS = frozenset({"board", "dump", "recording", "job", "fleet"})
+FLEET_KINDS = frozenset({"board", "dump", "recording", "job", "fleet", "event"})
 # A share link reads its recording (or dump) and opens its 3D view, nothing else.
 SHARE_ACTIONS = frozenset({"recording.read", "dump.read", "viewer.open"})
 

@@ -20,8 +20,8 @@ from starlette.requests import HTTPConnection
 from backend.application import Application
 from backend.errors import ServiceError, Unauthorized
 from backend.permissions import Actor
-from transport.profiles import PROFILES
 from backend.usecases import accounts
+from transport.profiles import PROFILES
 
 # An id or serial in a path or query: SQLite integers are 64-bit, so a larger number is
 # refused as invalid (422) instead of failing in the database driver (a 500).

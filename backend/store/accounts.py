@@ -20,6 +20,7 @@ _FLEET_OF = {
     "recording": "SELECT b.fleet_id FROM recordings r JOIN boards b ON b.id = r.board_id WHERE r.id = ?",
     "job": "SELECT d.fleet_id FROM jobs j JOIN dumps d ON d.id = j.dump_id WHERE j.id = ?",
     "fleet": "SELECT id FROM fleets WHERE id = ?",
+    "event": "SELECT b.fleet_id FROM events e JOIN trips t ON t.id = e.trip_id JOIN boards b ON b.id = t.board_id WHERE e.id = ?",
 }
 
 
@@ -285,6 +286,16 @@ class SqliteAccounts(Repository):
             "INSERT INTO audit_log (at, actor, action, fleet_id, target, detail) VALUES (?, ?, ?, ?, ?, ?)",
             [utc_now_iso(), actor, action, fleet_id, target, json.dumps(detail or {})],
         )
+
+    def first_audit(self, action: str, target: str) -> dict | None:
+        """The earliest entry of `action` on `target` (who uploaded dump N: the trip report's evidence)."""
+        row = next(
+            self._db.query(
+                "SELECT * FROM audit_log WHERE action = ? AND target = ? ORDER BY id LIMIT 1", [action, target]
+            ),
+            None,
+        )
+        return None if row is None else {**row, "detail": json.loads(row["detail"])}
 
     def audit_entries(self, fleet_ids: list[int] | None = None, limit: int = 200, offset: int = 0) -> list[dict]:
         """Newest first; with `fleet_ids`, the entries of those fleets (and none of no fleet)."""

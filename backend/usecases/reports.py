@@ -75,6 +75,12 @@ def _series(app: App, actor: Actor, view: trips.TripView):
     )
 
 
+def _received_by(app: App, dump: dict) -> str | None:
+    """Who uploaded or downloaded the dump, from the audit log (None before accounts existed)."""
+    entry = app.store.accounts.first_audit("dump.upload", f"dump {dump['id']}")
+    return None if entry is None else str(entry["actor"])
+
+
 def _basemap_dir(app: App):
     """The dashboard's vendored Natural Earth basemap (frontend/vendor/basemap), if installed."""
     frontend = getattr(app.settings, "frontend_dir", None)
@@ -147,7 +153,7 @@ def trip_report_pdf(
         trip={"report": view.report.as_dict(), "evaluation": view.evaluation.as_dict(), "events": events},
         calibration=calibration,
         reviews=reviews,
-        received_by=dump.get("received_by"),
+        received_by=_received_by(app, dump),
         mrec_version=_mrec_version(),
         fusion_settings={
             "path": "batch: forward filter and smoother over each segment (docs/fusion.md)",

@@ -399,8 +399,21 @@ def get_event(app: App, actor: Actor, event_id: int) -> dict:
 
 def review_event(app: App, actor: Actor, event_id: int, *, reviewed: bool, note: str) -> dict:
     """Mark an event reviewed (or not) with a note; who and when are stored with it."""
+    from backend.usecases.accounts import record
+
     app.permissions.require(actor, "event.review", Resource("event", event_id))
-    return app.store.trips.review(event_id, bool(reviewed), note, actor.id)
+    with app.store.transaction():
+        row = app.store.trips.review(event_id, bool(reviewed), note, actor.id)
+        record(
+            app,
+            actor,
+            "event.review",
+            fleet_id=app.store.accounts.fleet_of("event", event_id),
+            target=f"event {event_id}",
+            reviewed=bool(reviewed),
+            note=note,
+        )
+    return row
 
 
 def reevaluate_board(app: App, actor: Actor, serial: int) -> int:

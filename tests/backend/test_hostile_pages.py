@@ -64,7 +64,7 @@ def test_an_allowed_host_setting_adds_a_name(tmp_path, monkeypatch):
     monkeypatch.setenv("MREC_ALLOWED_HOSTS", "mrec.example, lab-pc")
     settings = load_settings(tmp_path / "data", allowed_hosts=("recorder.local",))
     assert {"mrec.example", "lab-pc", "recorder.local", "127.0.0.1", "localhost", "::1"} <= set(settings.trusted_hosts)
-    with ServerThread(settings) as srv, httpx.Client(base_url=srv.url, timeout=60) as c:
+    with ServerThread(settings) as srv, srv.client() as c:
         for host in ("mrec.example", "lab-pc:8000", "recorder.local"):
             assert c.get("/api/health", headers={"Host": host}).status_code == 200, host
         assert c.get("/api/health", headers={"Host": "other.example"}).status_code == 400
@@ -118,7 +118,7 @@ def test_the_dashboard_itself_and_safe_reads_still_work(server, client):
 
 def test_a_configured_origin_may_change_things(tmp_path):
     settings = load_settings(tmp_path / "data", allowed_origins=("https://mrec.example",))
-    with ServerThread(settings) as srv, httpx.Client(base_url=srv.url, timeout=60) as c:
+    with ServerThread(settings) as srv, srv.client() as c:
         assert _upload(c, {"Origin": "https://mrec.example"}).status_code in (200, 201)
         assert _upload(c, {"Origin": "https://mrec.example:443"}).status_code in (200, 201)
         assert _upload(c, {"Origin": "https://evil.example"}).status_code == 403

@@ -30,12 +30,14 @@ BODIES = {
     ("POST", "/api/live/sessions/{session_id}/stream"): {"rate_hz": 10},
     ("POST", "/api/viewer/sessions"): {"recording_id": 1},
     ("PUT", "/api/viewer/sessions/{token}/cursor"): {"t_s": 0.0},
+    ("PUT", "/api/viewer/sessions/{token}/highlight"): {"face": None},
     ("PUT", "/api/events/{event_id}/review"): {"reviewed": True, "note": ""},
     ("POST", "/api/session"): {"name": "admin", "password": "not the password"},
     ("PUT", "/api/fleets/{fleet_id}/members/{name}"): {"role": "viewer"},
     ("POST", "/api/tokens"): {"fleet_id": 1, "name": "station", "role": "viewer"},
     ("POST", "/api/shares"): {"kind": "recording", "target_id": 1},
 }
+QUERIES = {("GET", "/api/boards/{serial}/calibrations/compare"): {"a": 1, "b": 2}}
 
 
 def _routes(app) -> list:
@@ -63,6 +65,7 @@ def _url(path: str) -> str:
         .replace("{token_id}", "1")
         .replace("{share_id}", "1")
         .replace("{secret}", "x" * 43)
+        .replace("{version}", "1")
     )
 
 
@@ -87,6 +90,8 @@ def test_every_api_endpoint_refuses_with_a_deny_all_policy(denied, settings):
     with denied.client() as c:  # signed in: the policy, not the missing session, refuses
         for method, path in routes:
             kwargs = {"json": BODIES[(method, path)]} if (method, path) in BODIES else {}
+            if (method, path) in QUERIES:
+                kwargs["params"] = QUERIES[(method, path)]
             if (method, path) == ("POST", "/api/dumps"):
                 kwargs = {"files": {"file": ("d.bin", make_dump(serial=1001), "application/octet-stream")}}
             r = c.request(method, _url(path), **kwargs)

@@ -11,7 +11,6 @@ import json
 import re
 from pathlib import Path
 
-import httpx
 import pypdf
 import pytest
 from backend_testkit import process_queue
@@ -53,7 +52,7 @@ def trip_dump(tmp_path_factory):
     finally:
         application.close()
     assert process_queue(settings) >= 1
-    with ServerThread(settings) as srv, httpx.Client(base_url=srv.url, timeout=120) as client:
+    with ServerThread(settings) as srv, srv.client(timeout_s=120) as client:
         yield {
             "client": client,
             "dump_id": res.dump["id"],

@@ -10,7 +10,6 @@ import csv
 import io
 import json
 
-import httpx
 import pytest
 from backend_testkit import make_dump, process_queue, upload
 from server_testkit import ServerThread
@@ -37,7 +36,7 @@ def trip_server(tmp_path_factory):
     finally:
         application.close()
     assert process_queue(settings) >= 1
-    with ServerThread(settings) as srv, httpx.Client(base_url=srv.url, timeout=120) as client:
+    with ServerThread(settings) as srv, srv.client(timeout_s=120) as client:
         yield client, settings, res.dump["id"], sim
 
 
@@ -172,7 +171,7 @@ def test_a_review_is_stored_with_who_and_when_and_kept_across_a_reprocess(trip_s
     assert r.status_code == 200, r.text
     review = r.json()["review"]
     assert review["reviewed"] and review["note"] == "box opened: contents fine"
-    assert review["reviewed_by"] == "anonymous" and review["reviewed_at"].endswith("Z")
+    assert review["reviewed_by"] == "user:admin" and review["reviewed_at"].endswith("Z")
     unreviewed = client.get(f"/api/dumps/{dump_id}/events", params={"reviewed": "false"}).json()
     assert drop["id"] not in {e["id"] for e in unreviewed}
     assert client.get(f"/api/dumps/{dump_id}").json()["events_unreviewed"] == len(unreviewed)

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 
-import httpx
 import pytest
 from frontend_testkit import upload, wait_job, wait_until
 
@@ -25,7 +24,7 @@ def _calibration(serial: int, scale: float, bias: float) -> dict:
 
 
 def test_board_page_history_install_compare_roll_back(server, worker, make_page, dump_image, tmp_path):
-    with httpx.Client(base_url=server.url, timeout=60) as c:
+    with server.client() as c:
         body = upload(c, dump_image, "board.bin")
         serial = body["dump"]["board_serial"]
         assert wait_job(c, body["job"]["id"], worker)["state"] == "done"

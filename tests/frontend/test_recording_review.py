@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 
-import httpx
 import pytest
 from frontend_testkit import upload, wait_job, wait_until
 
@@ -34,7 +33,7 @@ def site(tmp_path_factory):
     data_dir = tmp_path_factory.mktemp("review")
     worker = WorkerProcess(data_dir, keep_output=False)
     try:
-        with ServerThread(load_settings(data_dir, lease_s=5.0)) as srv, httpx.Client(base_url=srv.url, timeout=60) as c:
+        with ServerThread(load_settings(data_dir, lease_s=5.0)) as srv, srv.client() as c:
             body = upload(c, storage_box_image(), "storage-box.bin")
             assert wait_job(c, body["job"]["id"], worker)["state"] == "done"
             recs = c.get("/api/recordings", params={"dump": body["dump"]["id"], "order": "oldest"}).json()
