@@ -6,11 +6,12 @@ the WebSocket client here. The board notes when each live record's frame finishe
 leaving it (`PtyBoard.sent_ns`, time.time_ns); the client notes when the fused row with
 that tick arrived. Same machine, same clock.
 
-    .venv/bin/python benchmarks/live_latency.py                 # 1 board, then 1, 2, 4, ... boards
+    .venv/bin/python benchmarks/live_latency.py                 # 1, 4, 8, 16, 20 boards
     .venv/bin/python benchmarks/live_latency.py --boards 1 --seconds 30
 
 Prints p50/p95/p99 per board count, the web service's CPU (percent of one core, in all and
-per board, from /proc over the measured window) and the largest count with p95 under 100 ms.
+per board, from /proc over the measured window), the rate achieved per board and the largest
+count with p95 under 50 ms.
 A run whose service is too far behind to answer its status requests is reported as
 overloaded (its row says so) and the sweep goes on to the next count.
 """
@@ -39,7 +40,8 @@ sys.path.insert(0, str(ROOT))
 
 RATE_HZ = 100
 GOAL_ONE_P95_MS = 50.0
-GOAL_MANY_P95_MS = 100.0
+GOAL_MANY_P95_MS = 50.0  # issue 15 item 6: 20 boards at 100 Hz on one core with p95 under 50 ms
+DEFAULT_COUNTS = (1, 4, 8, 16, 20)
 
 
 def _boards_process(n: int, baud: int, workdir: str, ready, stop, out_path: str) -> None:
@@ -190,10 +192,9 @@ def run(n_boards: int, seconds: float, baud: int, warmup_s: float = 3.0) -> dict
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--boards", type=int, nargs="*", default=None, help="board counts to run (default 1 2 4 8 ...)")
+    ap.add_argument("--boards", type=int, nargs="*", default=None, help="board counts to run (default 1 4 8 16 20)")
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--baud", type=int, default=921600, help="emulated wire speed of each board")
-    ap.add_argument("--max-boards", type=int, default=32)
     args = ap.parse_args()
     cpu = next(
         (line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")),
@@ -206,15 +207,10 @@ def main() -> None:
     )
     print(
         "| boards | records | delivered | p50 ms | p95 ms | p99 ms | max ms | gaps | CRC errors "
-        "| service CPU % of a core | per board | overloaded |"
+        "| rate per board Hz | service CPU % of a core | per board | overloaded |"
     )
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
-    counts = args.boards or []
-    if not counts:
-        n = 1
-        while n <= args.max_boards:
-            counts.append(n)
-            n *= 2
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+    counts = args.boards or list(DEFAULT_COUNTS)
     best = 0
     for n in counts:
         r = run(n, args.seconds, args.baud)
@@ -222,15 +218,13 @@ def main() -> None:
         print(
             f"| {r['boards']} | {r['records']} | {100 * r['delivered_fraction']:.1f}% | {r['p50_ms']:.1f} | "
             f"{r['p95_ms']:.1f} | {r['p99_ms']:.1f} | {r['max_ms']:.1f} | {na(r['gaps'])} | {na(r['crc_errors'])} "
-            f"| {r['server_cpu_pct']:.0f} | {r['server_cpu_pct_per_board']:.1f} | "
+            f"| {r['records'] / r['seconds'] / r['boards']:.1f} | {r['server_cpu_pct']:.0f} | {r['server_cpu_pct_per_board']:.1f} | "
             f"{'yes: status requests timed out' if r['overloaded'] else 'no'} |",
             flush=True,
         )
         ok = r["p95_ms"] < GOAL_MANY_P95_MS and r["delivered_fraction"] > 0.98 and not r["overloaded"]
         if ok:
             best = max(best, n)
-        elif not args.boards:
-            break
     print(f"\nlargest board count with p95 < {GOAL_MANY_P95_MS:g} ms and every record delivered: {best}")
 
 

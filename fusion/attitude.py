@@ -924,17 +924,23 @@ def forward_arrays(n: int):
 
 
 @jit
-def forward_compact(t, gyro, y, mag, gps_speed, mref, prm, rs, bs, psis, prr, phs, flags, st, P, work):
+def forward_compact(t, gyro, y, mag, gps_speed, mref, prm, rs, bs, psis, prr, phs, flags, st, P, work, t_prev):
     """Forward pass storing only the outputs (r, drift, heading, 6 unique P_rr terms): the live numbers.
 
-    st, P, work as for `forward`.
+    st, P, work as for `forward`, or the state a previous call left (a file fused in chunks);
+    t_prev: the time of the sample before t[0] in that case, NaN for a first call.
     """
     s = st[0]
     p = prm[0]
     wk = work[0]
     x = s.x
     for k in range(t.shape[0]):
-        dt = t[k] - t[k - 1] if k > 0 else 0.0
+        if k > 0:
+            dt = t[k] - t[k - 1]
+        elif t_prev == t_prev:  # not NaN: the state goes on from the previous chunk's last sample
+            dt = t[0] - t_prev
+        else:
+            dt = 0.0
         flags[k] = _step(s, P, gyro[k], y[k], mag[k], gps_speed[k], mref[k], dt, p, wk)
         for i in range(3):
             rs[k, i] = x[i]

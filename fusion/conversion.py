@@ -35,22 +35,36 @@ def gps_sample_index(segment: Segment) -> np.ndarray:
 def samples_from_segment(segment: Segment, calibration: Calibration | None = None) -> Samples:
     """Calibrated SI samples of one segment; `calibration=None` uses the datasheet figures."""
     cal = calibration if calibration is not None else Calibration.identity(segment.board_serial)
-    n = segment.n_records
-    t_s = segment.t_s()
-    si = cal.apply_counts(segment.sensors)
-    gps = hardware.gps_to_si(segment.gps)
     idx = gps_sample_index(segment)
+    placed = idx >= 0
+    utc_ms = None if segment.utc_source() == "none" else segment.utc_ms()
+    # later fixes at the same sample win
+    return calibrated_samples(
+        segment.t_s(), cal.apply_counts(segment.sensors), segment.gps[placed], idx[placed], utc_ms
+    )
+
+
+GPS_FIELDS = (
+    ("lat_deg", "lat_deg"),
+    ("lon_deg", "lon_deg"),
+    ("alt_m", "alt_m"),
+    ("gps_speed_mps", "speed_mps"),
+    ("gps_course_deg", "course_deg"),
+)
+
+
+def calibrated_samples(
+    t_s: np.ndarray, si: dict[str, np.ndarray], gps: np.ndarray, at: np.ndarray, utc_ms: np.ndarray | None
+) -> Samples:
+    """Samples of calibrated sensor values `si` (Calibration.apply_counts), GPS_DTYPE records `gps`
+    placed at the samples `at` (NaN elsewhere); the one place a dump's and a live batch's
+    records become Samples."""
+    n = t_s.shape[0]
+    g = hardware.gps_to_si(gps)
     fields = {}
-    for name, key in (
-        ("lat_deg", "lat_deg"),
-        ("lon_deg", "lon_deg"),
-        ("alt_m", "alt_m"),
-        ("gps_speed_mps", "speed_mps"),
-        ("gps_course_deg", "course_deg"),
-    ):
+    for name, key in GPS_FIELDS:
         col = np.full(n, np.nan)
-        placed = idx >= 0
-        col[idx[placed]] = gps[key][placed]  # later fixes at the same sample win
+        col[at] = g[key]
         fields[name] = col
     return Samples(
         t_s=t_s,
@@ -60,6 +74,6 @@ def samples_from_segment(segment: Segment, calibration: Calibration | None = Non
         pressure_pa=si["pressure_pa"],
         diff_pressure_pa=si["diff_pressure_pa"],
         temp_c=si["temp_c"],
-        utc_ms=None if segment.utc_source() == "none" else segment.utc_ms(),
+        utc_ms=utc_ms,
         **fields,
     )

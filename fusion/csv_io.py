@@ -194,6 +194,20 @@ def output_columns(result: dict[str, np.ndarray]) -> list[str]:
     return list(OUTPUT_ALWAYS) + extra
 
 
+def streamed_columns(first: Samples) -> list[str]:
+    """The output columns of a file fused chunk by chunk (fusion.chunked): decided by the input's
+    columns, since the rows that would give a column its first value are not read yet."""
+    has = {
+        "alt_m": first.pressure_pa is not None,
+        "airspeed_mps": first.pressure_pa is not None and first.diff_pressure_pa is not None,
+        "speed_mps": first.gps_speed_mps is not None or first.lat_deg is not None,
+    }
+    positioned = first.lat_deg is not None and first.lon_deg is not None
+    for c in ("east_m", "north_m", "up_m", "course_deg", "distance_m"):
+        has[c] = positioned
+    return list(OUTPUT_ALWAYS) + [c for c in OUTPUT_WHERE_AVAILABLE if has[c]]
+
+
 def write_result_csv(
     target: str | Path | io.TextIOBase, result: dict[str, np.ndarray], columns: list[str] | None = None
 ) -> list[str]:
@@ -208,8 +222,13 @@ def write_result_csv(
 
 
 def _write(handle, result, cols) -> None:
+    csv.writer(handle, lineterminator="\n").writerow(cols)
+    write_result_rows(handle, result, cols)
+
+
+def write_result_rows(handle, result: dict[str, np.ndarray], cols: list[str]) -> None:
+    """The rows of `result` under a header already written (a chunk of a streamed file)."""
     w = csv.writer(handle, lineterminator="\n")
-    w.writerow(cols)
     data = [np.asarray(result[c], dtype=np.float64) for c in cols]
     fmt = ["{:.6f}" if c == "t_s" else "{:.0f}" if c == "segment" else "{:.9g}" for c in cols]
     for i in range(len(data[0]) if data else 0):

@@ -87,6 +87,49 @@ class AttitudeEstimate:
     smoothed: bool
 
 
+def forward_estimate(
+    t: np.ndarray,
+    gyro: np.ndarray,
+    y_g: np.ndarray,
+    mag: np.ndarray,
+    gps: np.ndarray,
+    mref: np.ndarray,
+    prm: np.recarray,
+    state: tuple,
+    t_prev: float,
+) -> AttitudeEstimate:
+    """The forward filter alone over contiguous arrays (y in g, mref (N,3)), from `state`
+    (`new_state()`, or what the previous chunk of the same file left, with its last time
+    `t_prev`; NaN for a first chunk). The state is advanced in place."""
+    n = t.shape[0]
+    rs, bs, psi, prr6, ph = np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty((n, 6)), np.empty(n)
+    flags = np.zeros(n, dtype=np.int64)
+    forward_compact(t, gyro, y_g, mag, gps, mref, prm, rs, bs, psi, prr6, ph, flags, *state, float(t_prev))
+    p_rr = np.empty((n, 3, 3))
+    p_rr[:, 0, 0], p_rr[:, 1, 1], p_rr[:, 2, 2] = prr6[:, 0], prr6[:, 1], prr6[:, 2]
+    p_rr[:, 0, 1] = p_rr[:, 1, 0] = prr6[:, 3]
+    p_rr[:, 0, 2] = p_rr[:, 2, 0] = prr6[:, 4]
+    p_rr[:, 1, 2] = p_rr[:, 2, 1] = prr6[:, 5]
+    return _estimate(rs, bs, psi, p_rr, ph, flags, smoothed=False)
+
+
+def _estimate(xr, xb, psi, p_rr, ph, flags, smoothed: bool) -> AttitudeEstimate:
+    """Samples the filter never initialised (all-zero r) become NaN."""
+    bad = ~np.any(xr != 0.0, axis=1)
+    r = np.array(xr)
+    r[bad] = np.nan
+    psi[bad] = np.nan
+    return AttitudeEstimate(
+        r=r,
+        gyro_drift_rps=np.array(xb),
+        psi_rad=psi,
+        p_rr=np.array(p_rr),
+        heading_var_rad2=ph,
+        flags=flags,
+        smoothed=smoothed,
+    )
+
+
 def estimate(
     t_s: np.ndarray,
     gyro_rps: np.ndarray,
@@ -113,15 +156,7 @@ def estimate(
         mref = np.ascontiguousarray(np.broadcast_to(np.asarray(mag_reference, float), (n, 3)))
     prm = (params or FilterParams()).record()
     if not (smooth_pass and n > 1):
-        rs, bs, psi, prr6, ph = np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty((n, 6)), np.empty(n)
-        flags = np.zeros(n, dtype=np.int64)
-        forward_compact(t, gyro, y, mag, gps, mref, prm, rs, bs, psi, prr6, ph, flags, *new_state())
-        p_rr = np.empty((n, 3, 3))
-        p_rr[:, 0, 0], p_rr[:, 1, 1], p_rr[:, 2, 2] = prr6[:, 0], prr6[:, 1], prr6[:, 2]
-        p_rr[:, 0, 1] = p_rr[:, 1, 0] = prr6[:, 3]
-        p_rr[:, 0, 2] = p_rr[:, 2, 0] = prr6[:, 4]
-        p_rr[:, 1, 2] = p_rr[:, 2, 1] = prr6[:, 5]
-        xr, xb = rs, bs
+        return forward_estimate(t, gyro, y, mag, gps, mref, prm, new_state(), np.nan)
     else:
         # pass 1: the forward filter, for its quasi-inertial frame; pass 2 with the specific force
         # averaged there by a zero-phase (forward-backward) low-pass instead of the causal one
@@ -196,16 +231,4 @@ def estimate(
             new_work(),
         )
         xr, xb, p_rr, flags = xs[:, :3], xs[:, 3:], ps[:, :3, :3], out["flags"]
-    bad = ~np.any(xr != 0.0, axis=1)
-    r = np.array(xr)
-    r[bad] = np.nan
-    psi[bad] = np.nan
-    return AttitudeEstimate(
-        r=r,
-        gyro_drift_rps=np.array(xb),
-        psi_rad=psi,
-        p_rr=np.array(p_rr),
-        heading_var_rad2=ph,
-        flags=flags,
-        smoothed=bool(smooth_pass and n > 1),
-    )
+    return _estimate(xr, xb, psi, p_rr, ph, flags, smoothed=True)

@@ -84,14 +84,16 @@ def magnetic_reference(samples: Samples, declination_deg: float | None = None) -
     return ref, info
 
 
-def attitude_columns(est: AttitudeEstimate, has_mag: bool) -> dict[str, np.ndarray]:
+def attitude_columns(est: AttitudeEstimate, has_mag: bool, hide_unknown_heading: bool = True) -> dict[str, np.ndarray]:
+    """The people's angles and their spreads; hide_unknown_heading=False keeps a heading whose
+    spread is still over HEADING_UNKNOWN_STD_DEG (the live page has always shown it)."""
     roll, pitch, heading = people_angles_deg(est.r, est.psi_rad)
     roll_std, pitch_std = tilt_std_deg(est.r, est.p_rr)
     heading_std = np.rad2deg(np.sqrt(np.maximum(est.heading_var_rad2, 0.0)))
     if not has_mag:
         heading = np.full_like(heading, np.nan)
         heading_std = np.full_like(heading, np.nan)
-    else:
+    elif hide_unknown_heading:
         unknown = ~(heading_std <= HEADING_UNKNOWN_STD_DEG)  # the field never trusted yet: no heading
         heading = np.where(unknown, np.nan, heading)
     return {

@@ -32,9 +32,6 @@ import math
 
 import numpy as np
 
-from fusion import geomag
-from fusion.acceleration import CausalSpeedAlongX
-from fusion.airdata import P0_PA, CausalAirspeed, CausalAltitude, pressure_altitude_m
 from fusion.attitude import (
     F_MAG_USED,
     F_REST,
@@ -45,12 +42,12 @@ from fusion.attitude import (
     paper_heading,
 )
 from fusion.calibration import Calibration
+from fusion.chunked import REFERENCE_WAIT_S, ChunkedFusion
 from fusion.columns import FUSED_COLUMNS
-from fusion.conversion import samples_from_segment
-from fusion.track import CausalTrack
-from ingest.records import GPS_DTYPE, Segment, Trigger
+from fusion.conversion import calibrated_samples
+from fusion.samples import Samples
+from ingest.records import GPS_DTYPE
 
-REFERENCE_WAIT_S = 5.0  # stream time to wait for a first fix before the host clock and the standard atmosphere hold
 _NO_GPS = np.zeros(0, dtype=GPS_DTYPE)
 ATTITUDE_COLUMNS = ("roll_deg", "pitch_deg", "heading_deg", "roll_std_deg", "pitch_std_deg", "heading_std_deg")
 
@@ -142,7 +139,14 @@ class StreamingFusion:
 
 
 class LiveFuser:
-    """A live board's records in, one fused row (every FUSED_COLUMNS key, and `at_fix`) per record out."""
+    """A live board's records in, one fused row (every FUSED_COLUMNS key, and `at_fix`) per record out.
+
+    `push_many` takes the records a session's worker has waited for together and fuses them as one
+    chunk (`fusion.chunked.ChunkedFusion`: the conversion, the filter and the air data over numpy
+    arrays; the filter's state carried from one call to the next), so a record costs what its share
+    of a batch costs; `push` is a batch of one. The rows do not depend on how the records were
+    batched (tests/fusion/test_live_fuser.py), and are those of the former record-by-record fuser.
+    """
 
     def __init__(
         self,
@@ -159,18 +163,8 @@ class LiveFuser:
         self.calibration = calibration if calibration is not None else Calibration.identity(self.board_serial)
         self.calibration_id = calibration_id
         self.start_utc_ms = int(start_utc_ms)
-        self.filter = StreamingFusion.for_board(self.rate_hz)  # as fuse_segment() does for a dump
-        self.altitude = CausalAltitude()
-        self.altitude_reference: str | None = None  # None until a fix (or the wait) decides it
-        if p_ref_pa is not None:
-            self.altitude.p_ref_pa = float(p_ref_pa)
-            self.altitude_reference = "previous run's GPS reference"
-        self.airspeed = CausalAirspeed()
-        self.speed_along_x = CausalSpeedAlongX()
-        self._airspeed_prev = math.nan
-        self.track = CausalTrack()
-        self.declination_deg: float | None = None
-        self._start_tick: int | None = None
+        # as fuse_segment() does for a dump: the board's noise figures at its rate
+        self.engine = ChunkedFusion(FilterParams.for_board(self.rate_hz), p_ref_pa=p_ref_pa, hide_unknown_heading=False)
         self._t_prev = -math.inf
         self._utc_offset: float | None = None
         self.clock_source: str | None = None  # None until decided, then "gps" or "host"
@@ -178,81 +172,91 @@ class LiveFuser:
         self._switched_at_t_s: float | None = None
         self.n = 0
 
+    @property
+    def altitude_reference(self) -> str | None:
+        return self.engine.altitude_reference
+
+    @property
+    def declination_deg(self) -> float | None:
+        return self.engine.declination_deg
+
     def note_gap(self) -> None:
         """Records are missing before the next one; the filter integrates over the jump in t_s."""
 
-    def _segment(self, rec: np.void, gps: np.void | None) -> Segment:
-        sensors = np.asarray(rec).reshape(1)
-        g = _NO_GPS
-        if gps is not None:
-            g = np.asarray(gps).reshape(1).copy()
-            g["tick"] = sensors["tick"][0]  # placed at the record it is used with
-        return Segment(
-            self.board_serial, 1, 0, self._start_tick, self.rate_hz, Trigger.MANUAL, self.start_utc_ms, sensors, g
-        )
-
     def push(self, t_s: float, rec: np.void, gps: np.void | None) -> dict:
         """The fused row of one record (and the GPS fix that arrived with it, if any)."""
-        if self._start_tick is None:
-            self._start_tick = int(rec["tick"])
-        t_s = float(t_s)
-        if not t_s > self._t_prev:
-            raise ValueError(f"live record at {t_s} s is not after the previous one ({self._t_prev} s)")
-        self._t_prev = t_s
-        s = samples_from_segment(self._segment(rec, gps), self.calibration)
-        gyro, acc = s.gyro_rps[0], s.acc_mps2[0]
-        mag = s.mag_ut[0] if s.mag_ut is not None else None
-        lat, lon, alt = float(s.lat_deg[0]), float(s.lon_deg[0]), float(s.alt_m[0])
-        has_fix = math.isfinite(lat) and math.isfinite(lon)
-        gps_speed = float(s.gps_speed_mps[0])
-        utc_ms = int(gps["utc_ms"]) if gps is not None else 0
-        if has_fix and self.declination_deg is None:
-            field = geomag.field_at_fix(lat, lon, alt, utc_ms)
-            if field is not None:
-                self.declination_deg = field.declination_deg
-                self.filter.set_declination(field.declination_deg)
-        p = float(s.pressure_pa[0]) if s.pressure_pa is not None else math.nan
-        baro_alt = float(pressure_altitude_m(p)) if math.isfinite(p) else math.nan
-        speed_x = self.speed_along_x.update(t_s, gps_speed, baro_alt, self._airspeed_prev)
-        att = self.filter.update(t_s, gyro, acc, mag, speed_x)
+        return self.push_many([float(t_s)], np.asarray(rec).reshape(1), [gps])[0]
 
-        out = {k: math.nan for k in FUSED_COLUMNS}
-        out["t_s"] = t_s
-        for k in ATTITUDE_COLUMNS:
-            out[k] = float(att[k])
-        out["gyro_x_dps"], out["gyro_y_dps"], out["gyro_z_dps"] = (math.degrees(v) for v in gyro)
-        out["acc_x_mps2"], out["acc_y_mps2"], out["acc_z_mps2"] = (float(v) for v in acc)
-        if mag is not None:
-            out["mag_x_ut"], out["mag_y_ut"], out["mag_z_ut"] = (float(v) for v in mag)
-        dp = float(s.diff_pressure_pa[0]) if s.diff_pressure_pa is not None else math.nan
-        temp = float(s.temp_c[0]) if s.temp_c is not None else math.nan
-        out["pressure_pa"], out["diff_pressure_pa"], out["temp_c"] = p, dp, temp
+    def push_many(self, t_s, records: np.ndarray, gps: list) -> list[dict]:
+        """The fused rows of consecutive records (SENSOR_DTYPE) at their stream times `t_s`;
+        gps[k]: the GPS record that goes with record k, or None."""
+        t = np.asarray(t_s, dtype=np.float64).reshape(-1)
+        n = t.shape[0]
+        if n == 0:
+            return []
+        if not t[0] > self._t_prev or (n > 1 and not np.all(np.diff(t) > 0)):
+            bad = float(t[0]) if not t[0] > self._t_prev else float(t[1:][~(np.diff(t) > 0)][0])
+            raise ValueError(f"live record at {bad} s is not after the previous one")
+        self._t_prev = float(t[-1])
+        samples = self._samples(t, np.asarray(records), gps)
+        cols = self.engine.push(samples)
+        utc = self._utc_column(t, samples)
+        out = {k: np.full(n, np.nan) for k in FUSED_COLUMNS}
+        out.update({k: v for k, v in cols.items() if k in out})
+        out["utc_ms"] = utc
+        out["gyro_x_dps"], out["gyro_y_dps"], out["gyro_z_dps"] = np.degrees(samples.gyro_rps).T
+        out["acc_x_mps2"], out["acc_y_mps2"], out["acc_z_mps2"] = samples.acc_mps2.T
+        if samples.mag_ut is not None:
+            out["mag_x_ut"], out["mag_y_ut"], out["mag_z_ut"] = samples.mag_ut.T
+        for name in ("pressure_pa", "diff_pressure_pa", "temp_c"):
+            if getattr(samples, name) is not None:
+                out[name] = getattr(samples, name)
+        names = list(out)
+        at_fix = (np.isfinite(samples.lat_deg) & np.isfinite(samples.lon_deg)).tolist()
+        rows = [
+            dict(zip(names, values)) for values in zip(*(np.asarray(out[k], dtype=np.float64).tolist() for k in names))
+        ]
+        for row, fix in zip(rows, at_fix):
+            row["at_fix"] = fix  # not a fused column: tells the page which points are fixes
+        self.n += n
+        return rows
 
-        if has_fix:
-            if utc_ms > 0:
-                self._on_gps_time(t_s, utc_ms)
-            if self.altitude_reference != "standard atmosphere" and math.isfinite(p) and math.isfinite(alt):
-                self.altitude.on_fix(p, alt)
-                self.altitude_reference = "GPS: median sea-level pressure of the last fixes"
-            self.track.on_fix(t_s, lat, lon, alt, gps_speed, float(s.gps_course_deg[0]))
-        if t_s >= REFERENCE_WAIT_S:
-            self._decide_without_fix()
-        # no reference yet: no altitude rather than a step at the first fix
-        out["alt_m"] = self.altitude.altitude_m(p) if self.altitude_reference is not None else math.nan
-        out["airspeed_mps"] = self.airspeed.update(
-            dp, p, temp, at_rest=bool(att.get("at_rest")), gps_speed_mps=self.track.last_speed_mps
-        )
-        self._airspeed_prev = out["airspeed_mps"]
-        out.update(self.track.at(t_s, has_fix))
-        out["utc_ms"] = self._utc(t_s)
-        out["at_fix"] = has_fix  # not a fused column: tells the page which points are fixes
-        self.n += 1
-        return out
+    def _samples(self, t: np.ndarray, records: np.ndarray, gps: list) -> Samples:
+        """The records in SI units, as `fusion.conversion.samples_from_segment` converts a dump
+        (the board's calibration), each GPS record placed at the record it goes with."""
+        n = t.shape[0]
+        at = [k for k, g in enumerate(gps) if g is not None]
+        fixes = np.array([gps[k] for k in at], dtype=GPS_DTYPE)
+        utc = np.zeros(n, dtype=np.int64)
+        utc[at] = fixes["utc_ms"]
+        return calibrated_samples(t, self.calibration.apply_counts(records), fixes, np.array(at, dtype=np.int64), utc)
+
+    def _utc_column(self, t: np.ndarray, s: Samples) -> np.ndarray:
+        """utc_ms of each row on the run's clock as it stood when the row was made: the host's
+        until a fix with UTC decides GPS time (or REFERENCE_WAIT_S passes without one)."""
+        n = t.shape[0]
+        utc = np.empty(n)
+        events = np.flatnonzero(np.isfinite(s.lat_deg) & np.isfinite(s.lon_deg) & (s.utc_ms > 0))
+        a = 0
+        for k in [*events.tolist(), n]:
+            if k > a:
+                self._decide_without_fix_from(t, a, k)
+                utc[a:k] = self._utc(t[a:k])
+                a = k
+            if k < n:
+                self._on_gps_time(float(t[k]), int(s.utc_ms[k]))
+        return utc
+
+    def _decide_without_fix_from(self, t: np.ndarray, a: int, b: int) -> None:
+        """No fix in the first REFERENCE_WAIT_S: the host's clock for the rest of the run (switching
+        later would make utc jump). Rows before the wait ends keep the undecided host clock."""
+        if self.clock_source is None and t[b - 1] >= REFERENCE_WAIT_S:
+            self.clock_source = "host"
 
     @property
     def p_ref_pa(self) -> float | None:
         """The sea-level pressure the altitude is referenced to, None until decided."""
-        return self.altitude.p_ref_pa if self.altitude_reference is not None else None
+        return self.engine.altitude.p_ref_pa if self.altitude_reference is not None else None
 
     def _on_gps_time(self, t_s: float, utc_ms: int) -> None:
         offset = utc_ms - t_s * 1000.0
@@ -262,14 +266,6 @@ class LiveFuser:
             self.clock_source, self._switched_at_t_s = "gps", t_s
             self._utc_offset = offset
 
-    def _decide_without_fix(self) -> None:
-        """No fix in the first REFERENCE_WAIT_S: the host's clock and the standard atmosphere
-        for the rest of the run (switching later would make utc or altitude jump)."""
-        if self.clock_source is None:
-            self.clock_source = "host"
-        if self.altitude_reference is None:
-            self.altitude_reference, self.altitude.p_ref_pa = "standard atmosphere", P0_PA
-
     @property
     def clock_decided(self) -> bool:
         return self.clock_source is not None
@@ -277,7 +273,7 @@ class LiveFuser:
     def restamp(self, t_s: float) -> float:
         """utc_ms of the record at t_s on the run's clock as decided now (for rows made before
         the decision)."""
-        return self._utc(t_s)
+        return float(self._utc(t_s))
 
     def clock(self) -> dict:
         """Which clock the run's utc_ms is on, for its recording's report."""
@@ -295,7 +291,10 @@ class LiveFuser:
             out["gps_minus_host_ms"] = round(self._gps_minus_host_ms, 1)
         return out
 
-    def _utc(self, t_s: float) -> float:
+    def _utc(self, t_s):
+        """utc_ms at stream time(s) t_s on the run's clock (NaN with no clock at all)."""
         if self._utc_offset is not None:
-            return self._utc_offset + t_s * 1000.0
-        return self.start_utc_ms + t_s * 1000.0 if self.start_utc_ms > 0 else math.nan
+            return self._utc_offset + np.asarray(t_s) * 1000.0
+        if self.start_utc_ms > 0:
+            return self.start_utc_ms + np.asarray(t_s) * 1000.0
+        return np.full(np.shape(t_s), np.nan)

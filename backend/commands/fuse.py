@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -9,7 +10,16 @@ import typer
 
 from backend import exits
 from backend.command_inputs import read_calibration, read_dump
-from fusion.csv_io import CsvInputError, output_columns, read_samples_csv, write_result_csv
+from fusion.chunked import ChunkedFusion
+from fusion.csv_io import (
+    CsvInputError,
+    iter_sample_chunks,
+    output_columns,
+    read_samples_csv,
+    streamed_columns,
+    write_result_csv,
+    write_result_rows,
+)
 from fusion.pipeline import FusionInputError, fuse, fuse_segment
 
 
@@ -18,6 +28,29 @@ def _write(out: Path, result: dict, columns: list[str]) -> None:
         write_result_csv(out, result, columns)
     except OSError as e:
         raise exits.fail(f"{out}: cannot write: {e.strerror or e}", exits.EXIT_IO)
+
+
+def _fuse_csv_in_chunks(csv_in: Path, out: Path) -> None:
+    """Read, fuse and write a chunk at a time (fusion.chunked): memory stays flat however long the
+    file. The result goes to OUT.part first and replaces OUT only when the whole file was fused, so
+    a refused row (named by its line) leaves no half-written result and an earlier OUT intact."""
+    part = out.with_name(out.name + ".part")
+    fusion, cols = ChunkedFusion(), None
+    try:
+        with open(part, "w", newline="", encoding="utf-8") as handle:
+            for chunk in iter_sample_chunks(csv_in):
+                if cols is None:
+                    cols = streamed_columns(chunk)
+                    handle.write(",".join(cols) + "\n")
+                write_result_rows(handle, fusion.push(chunk), cols)
+        os.replace(part, out)
+    except (CsvInputError, FusionInputError) as e:
+        part.unlink(missing_ok=True)
+        raise exits.fail(f"{csv_in}: {e}", exits.EXIT_BAD_INPUT)
+    except OSError as e:
+        part.unlink(missing_ok=True)
+        raise exits.fail(f"{out}: cannot write: {e.strerror or e}", exits.EXIT_IO)
+    typer.echo(f"{out}: {fusion.rows} samples (fused in chunks, forward only), columns {', '.join(cols)}")
 
 
 def fuse_command(
@@ -42,6 +75,9 @@ def fuse_command(
     if csv_in is not None:
         if calibration is not None:
             raise exits.fail("--calibration applies to dumps; CSV samples are already in SI units", exits.EXIT_USAGE)
+        if forward_only:
+            _fuse_csv_in_chunks(csv_in, out)
+            return
         try:
             samples = read_samples_csv(csv_in)
             result = fuse(samples, smooth=smooth)

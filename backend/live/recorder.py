@@ -98,7 +98,12 @@ class LiveRecorder:
         self._thread.start()
 
     def add(self, row: dict) -> None:
-        self._q.put(("row", row))
+        self._q.put(("rows", [row]))
+
+    def add_many(self, rows: list[dict]) -> None:
+        """A batch of rows in one queue item (the live worker fuses its records a batch at a time)."""
+        if rows:
+            self._q.put(("rows", list(rows)))
 
     def gap(self, gap: dict, damage: dict | None = None) -> None:
         """A gap in the records; `damage`: the session's damage report so far (with this gap),
@@ -157,10 +162,10 @@ class LiveRecorder:
                 self._write_pending()
                 self._write_damage()
                 continue
-            if kind == "row":
+            if kind == "rows":
                 if not self._pending:
                     self._oldest = time.monotonic()
-                self._pending.append(payload)
+                self._pending.extend(payload)
                 if len(self._pending) >= CHUNK_ROWS:
                     self._write_pending()
             elif kind == "gap":

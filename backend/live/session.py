@@ -42,6 +42,7 @@ RATE_MAX_HZ = 100.0
 RECENT_S = 60.0  # rows replayed to a browser that joins mid-stream
 STATUS_PERIOD_S = 1.0
 MAX_BATCH = 200  # events handled per worker pass: 2 s at 100 Hz, when the worker fell behind
+BATCH_WINDOW_S = 0.02  # a pass waits this long for more records: 2 at 100 Hz, within the 50 ms latency goal
 
 GPS_FIX_NAMES = {0: "no fix", 1: "GPS", 2: "DGPS"}
 LINK_FIELDS = (
@@ -286,21 +287,37 @@ class LiveSession:
                 self.push_status()
                 continue
             batch = [ev]
-            while len(batch) < MAX_BATCH:  # whatever else is waiting goes out in the same message
+            # whatever else is waiting, and what comes within BATCH_WINDOW_S, is fused as one batch and
+            # goes out in one message: a batch's records cost a fraction of one record fused alone
+            until = time.monotonic() + BATCH_WINDOW_S
+            while len(batch) < MAX_BATCH:
                 try:
-                    batch.append(self._events.get_nowait())
+                    wait = until - time.monotonic()
+                    batch.append(self._events.get(timeout=wait) if wait > 0 else self._events.get_nowait())
                 except queue.Empty:
                     break
             for ev in batch:
                 if ev is None:
+                    self._fuse_waiting()
                     self._flush_rows()
                     return
                 try:
+                    if not isinstance(ev, (SensorEvent, GpsEvent)):
+                        self._fuse_waiting()  # the records before a marker or status are its stream's
                     self._handle(ev)
                 except Exception:
                     log.exception("%s: live event %r failed", self.port, type(ev).__name__)
+            self._fuse_waiting()
             self._flush_rows()
             self.push_status()
+
+    def _fuse_waiting(self) -> None:
+        """The records of this pass so far, fused as one batch (numpy over the batch)."""
+        if self.stream is not None:
+            try:
+                self.stream.flush()
+            except Exception:
+                log.exception("%s: fusing a batch of live records failed", self.port)
 
     def _handle(self, ev: Any) -> None:
         if isinstance(ev, _BeginStream):

@@ -59,6 +59,7 @@ class LiveStream:
         self.recording_id: int | None = None
         self._gps: collections.deque = collections.deque()
         self._held: list[dict] = []  # rows made before the run's clock was decided, not stored yet
+        self._pending: list[tuple] = []  # records past the ledger, waiting to be fused as one batch
         self.started_wall_ms = time.time() * 1000.0
         self.crc_errors_at_start = int(session.link_stats().get("crc_errors", 0) or 0)
         self.viewer = session.services.live_scene(session)
@@ -87,50 +88,70 @@ class LiveStream:
         self.recording_id = self.recorder.recording_id
         self.session.push_status(force=True)
 
-    def on_sensor(self, rec: np.void, rx_ms: float | None = None) -> dict | None:
-        """One live record; rx_ms: wall-clock time its frame was decoded from the port."""
+    def on_sensor(self, rec: np.void, rx_ms: float | None = None) -> None:
+        """One live record; rx_ms: wall-clock time its frame was decoded from the port.
+
+        The record passes the ledger now and waits, with the fix that goes with it, until
+        `flush` fuses everything waiting as one batch (the session flushes after each pass
+        over its queue, before any other kind of event)."""
         tick = int(rec["tick"])
         decision = self.ledger.accept(tick)
         if not decision.keep:
-            return None
+            return
         if self.recorder is None:
             self._open_recording(tick)
         gap_before = decision.gap is not None
         if gap_before:
+            self.flush()  # the rows before the gap are stored before it is
             self.gaps.append(self._gap_dict(decision.gap))
             self.recorder.gap(self.gaps[-1], self.damage())
             self.fuser.note_gap()
         t_s = self.ledger.offset(tick) / self.rate_hz
-        row = self.fuser.push(t_s, rec, self._gps_for(tick))
-        wire = {k: _num(row[k]) if k in row else None for k in WIRE_FIELDS}
-        wire["tick"] = tick
-        if row.get("at_fix"):
-            wire["fix"] = True
-        if rx_ms is not None:
-            wire["rx_ms"] = round(rx_ms, 1)
-        if gap_before:
-            wire["gap_before"] = True
-        self.session.publish_rows([wire])
-        self.session.recent.append(wire)
-        while self.session.recent and wire["t_s"] - self.session.recent[0]["t_s"] > 60.0:
-            self.session.recent.popleft()
-        if self.viewer is not None:
-            self.viewer.push(wire)
-        self._store(row)
-        return row
+        self._pending.append((tick, t_s, rec, self._gps_for(tick), rx_ms, gap_before))
 
-    def _store(self, row: dict) -> None:
+    def flush(self) -> list[dict]:
+        """Fuse the records waiting (numpy over the batch), then send, show and store their rows."""
+        if not self._pending:
+            return []
+        pending, self._pending = self._pending, []
+        records = np.array([p[2] for p in pending], dtype=pending[0][2].dtype)
+        decided = self.fuser.clock_decided
+        rows = self.fuser.push_many([p[1] for p in pending], records, [p[3] for p in pending])
+        wires = []
+        for (tick, _t, _rec, _gps, rx_ms, gap_before), row in zip(pending, rows):
+            wire = {k: _num(row[k]) if k in row else None for k in WIRE_FIELDS}
+            wire["tick"] = tick
+            if row.get("at_fix"):
+                wire["fix"] = True
+            if rx_ms is not None:
+                wire["rx_ms"] = round(rx_ms, 1)
+            if gap_before:
+                wire["gap_before"] = True
+            wires.append(wire)
+        self.session.publish_rows(wires)
+        recent = self.session.recent
+        recent.extend(wires)
+        while recent and wires[-1]["t_s"] - recent[0]["t_s"] > 60.0:
+            recent.popleft()
+        if self.viewer is not None:
+            for wire in wires:
+                self.viewer.push(wire)
+        self._store(rows, restamp=not decided)
+        return rows
+
+    def _store(self, rows: list[dict], restamp: bool) -> None:
         """To the recorder, once the run's clock is decided: rows made before are re-stamped on
-        it, so the stored utc_ms is one clock that never runs backwards."""
+        it, so the stored utc_ms is one clock that never runs backwards. restamp: the clock was
+        undecided when this batch began (its rows before the deciding fix are on the host's)."""
         if not self.fuser.clock_decided:
-            self._held.append(row)
+            self._held.extend(rows)
             return
-        if self._held:
-            held, self._held = self._held, []
-            for r in held:
+        if restamp:
+            rows = self._held + rows
+            self._held = []
+            for r in rows:
                 r["utc_ms"] = self.fuser.restamp(r["t_s"])
-                self.recorder.add(r)
-        self.recorder.add(row)
+        self.recorder.add_many(rows)
 
     def _gap_dict(self, gap: CounterGap) -> dict:
         """A gap as the damage report stores it; at_t_s: session time of the first record after it."""
@@ -142,12 +163,12 @@ class LiveStream:
         }
 
     def finish(self) -> None:
+        self.flush()
         if self.fuser.altitude_reference and self.fuser.altitude_reference.startswith("GPS"):
             self.session.altitude_ref_pa = self.fuser.p_ref_pa
         if self.recorder is None:
             return
-        for r in self._held:  # a run shorter than the wait for a fix: the host's clock it had
-            self.recorder.add(r)
+        self.recorder.add_many(self._held)  # a run shorter than the wait for a fix: the host's clock it had
         self._held = []
         self.recorder.finish(self.damage())
 

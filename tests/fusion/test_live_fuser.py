@@ -99,3 +99,26 @@ def test_out_of_order_time_is_refused():
         assert "not after" in str(exc)
     else:
         raise AssertionError("a repeated time must be refused")
+
+
+def test_batches_of_any_size_give_the_record_by_record_rows():
+    """The live worker fuses what waited in its queue as one batch: the rows must not depend on it."""
+    rng = np.random.default_rng(4)
+    sensors, fixes = _records(1200, rng)
+    t = (sensors["tick"] - sensors["tick"][0]) / RATE
+    one = LiveFuser(board_serial=SERIAL, rate_hz=RATE, start_utc_ms=1_796_999_990_000)
+    single = [one.push(float(t[k]), sensors[k], fixes.get(k)) for k in range(len(t))]
+    many = LiveFuser(board_serial=SERIAL, rate_hz=RATE, start_utc_ms=1_796_999_990_000)
+    batched, k, sizes = [], 0, (1, 7, 50, 3, 200, 13, 120)
+    for i in range(len(t)):
+        if k >= len(t):
+            break
+        idx = list(range(k, min(len(t), k + sizes[i % len(sizes)])))
+        batched += many.push_many(t[idx], sensors[idx], [fixes.get(j) for j in idx])
+        k = idx[-1] + 1
+    assert len(batched) == len(single)
+    for name in [*single[0]]:
+        a = np.array([r[name] for r in single], dtype=float)
+        b = np.array([r[name] for r in batched], dtype=float)
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-9, equal_nan=True, err_msg=name)
+    assert one.clock() == many.clock() and one.altitude_reference == many.altitude_reference

@@ -1,0 +1,65 @@
+"""`mrec fuse --csv` on growing files: rows per second and peak memory of the chunked forward-only
+path (`--forward-only`, fusion.chunked) and, for comparison, of the whole-file smoothed path.
+
+Each run is a child process (the real CLI) that reports its own peak resident memory
+(getrusage ru_maxrss) as it exits; the input is a level board at 100 Hz with magnetometer,
+static pressure and 1 Hz GPS fixes (tests/fusion/test_chunked.py writes it).
+Run: .venv/bin/python benchmarks/fuse_csv_stream.py [--rows 100000 200000 1000000] [--smoothed 100000 200000]
+Results: docs/benchmarks/fusion.md ("mrec fuse --csv in chunks").
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests" / "fusion"))
+
+from test_chunked import PEAK_RSS, write_level_board_csv  # noqa: E402
+
+
+def run(src: Path, out: Path, forward_only: bool) -> tuple[float, float]:
+    """(wall seconds, peak resident MB) of one `mrec fuse --csv` child."""
+    args = [sys.executable, "-c", PEAK_RSS, "fuse", "--csv", str(src), "--out", str(out)]
+    if forward_only:
+        args.append("--forward-only")
+    t0 = time.perf_counter()
+    res = subprocess.run(args, capture_output=True, text=True, cwd=ROOT)
+    wall = time.perf_counter() - t0
+    if res.returncode != 0:
+        raise SystemExit(res.stderr)
+    return wall, int(res.stderr.rsplit("peak_rss_kb", 1)[1].split()[0]) / 1024.0
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rows", type=int, nargs="+", default=[100_000, 200_000, 500_000, 1_000_000])
+    ap.add_argument("--smoothed", type=int, nargs="*", default=[100_000, 200_000])
+    a = ap.parse_args()
+    print(
+        f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.processor() or platform.machine()}, "
+        f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start"
+    )
+    print("| path | rows | wall s | rows/s | peak MB |")
+    print("|---|---:|---:|---:|---:|")
+    with tempfile.TemporaryDirectory(prefix="mrec-fuse-csv-") as tmp:
+        for rows in sorted(set(a.rows) | set(a.smoothed)):
+            src, out = Path(tmp) / "samples.csv", Path(tmp) / "result.csv"
+            write_level_board_csv(src, rows)
+            for forward_only, name in ((True, "chunked, --forward-only"), (False, "whole file, smoothed")):
+                if (forward_only and rows not in a.rows) or (not forward_only and rows not in a.smoothed):
+                    continue
+                wall, peak_mb = run(src, out, forward_only)
+                print(f"| {name} | {rows:,} | {wall:.1f} | {rows / wall:,.0f} | {peak_mb:.0f} |", flush=True)
+    print(f"# load average {os.getloadavg()[0]:.1f} at the end")
+
+
+if __name__ == "__main__":
+    main()

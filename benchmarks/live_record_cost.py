@@ -1,0 +1,104 @@
+"""Where a live record's server CPU goes, stage by stage, in one process (docs/benchmarks/live.md).
+
+The stages of backend/live (docs/live.md, "The data path") on the same 3000 records of a rocking,
+moving board at 100 Hz with 1 Hz fixes (tests/fusion/test_live_fuser.py makes them): the tick
+ledger, conversion and fusion (`LiveFuser.push_many`) a record at a time and in the batches the
+worker takes off its queue, the rows for browsers and their JSON (`SamplesMessage`, serialised once
+for every subscriber), and the recorder's columns for a chunk. CPU seconds (time.process_time), so
+other processes' load shows only through shared caches; the link's frame decoding and the SQLite
+commit are measured by benchmarks/serial_host_cost.py and benchmarks/service_cpu.py.
+Run: .venv/bin/python benchmarks/live_record_cost.py
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests" / "fusion"))
+
+import numpy as np  # noqa: E402
+
+from backend.live.messages import SamplesMessage  # noqa: E402
+from backend.live.stream import WIRE_FIELDS, _num  # noqa: E402
+from fusion.columns import FUSED_COLUMNS  # noqa: E402
+from fusion.stream import LiveFuser  # noqa: E402
+from ingest.record_counter import TickLedger  # noqa: E402
+
+N = 3000
+RATE_HZ = 100.0
+
+
+def _records():
+    import test_live_fuser
+
+    test_live_fuser.RATE = RATE_HZ
+    sensors, fixes = test_live_fuser._records(N, np.random.default_rng(1))
+    return sensors, fixes, (sensors["tick"] - sensors["tick"][0]) / RATE_HZ
+
+
+def _fused(sensors, fixes, t, batch: int) -> tuple[float, list[dict]]:
+    fuser = LiveFuser(board_serial=77, rate_hz=RATE_HZ, start_utc_ms=int(time.time() * 1000))
+    fuser.push_many(t[:1], sensors[:1], [fixes.get(0)])  # the compiled filter loaded before timing
+    rows, t0 = [], time.process_time()
+    for a in range(1, N, batch):
+        idx = list(range(a, min(N, a + batch)))
+        rows += fuser.push_many(t[idx], sensors[idx], [fixes.get(k) for k in idx])
+    return (time.process_time() - t0) / (N - 1), rows
+
+
+def _wire(rows: list[dict], batch: int) -> float:
+    t0 = time.process_time()
+    for a in range(0, len(rows), batch):
+        wires = []
+        for row in rows[a : a + batch]:
+            w = {k: _num(row[k]) for k in WIRE_FIELDS}
+            w["tick"] = 0
+            wires.append(w)
+        SamplesMessage(session="s1", rows=wires).to_json()
+    return (time.process_time() - t0) / len(rows)
+
+
+def _recorder_columns(rows: list[dict]) -> float:
+    t0 = time.process_time()
+    for a in range(0, len(rows), 250):
+        chunk = rows[a : a + 250]
+        {name: np.array([r.get(name, np.nan) for r in chunk], dtype=np.float64) for name in FUSED_COLUMNS}
+    return (time.process_time() - t0) / len(rows)
+
+
+def _ledger(sensors) -> float:
+    ledger, t0 = TickLedger(), time.process_time()
+    for tick in sensors["tick"].tolist():
+        ledger.accept(tick)
+    return (time.process_time() - t0) / N
+
+
+def main() -> None:
+    sensors, fixes, t = _records()
+    print(
+        f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {os.cpu_count()} cores, "
+        f"load average {os.getloadavg()[0]:.1f}; CPU per record, {N} records at {RATE_HZ:g} Hz"
+    )
+    print("| stage | batch of 1 | batch of 10 | batch of 50 |")
+    print("|---|---:|---:|---:|")
+    fused = {b: _fused(sensors, fixes, t, b) for b in (1, 10, 50)}
+    rows = fused[1][1]
+    print(f"| tick ledger | {1e6 * _ledger(sensors):.1f} µs | | |")
+    print(
+        "| conversion + fusion (`LiveFuser.push_many`) | "
+        + " | ".join(f"{1e6 * fused[b][0]:.0f} µs" for b in (1, 10, 50))
+        + " |"
+    )
+    print(
+        "| rows for browsers + JSON once | " + " | ".join(f"{1e6 * _wire(rows, b):.0f} µs" for b in (1, 10, 50)) + " |"
+    )
+    print(f"| recorder columns (chunks of 250) | {1e6 * _recorder_columns(rows):.1f} µs | | |")
+
+
+if __name__ == "__main__":
+    main()
