@@ -64,7 +64,7 @@ def _boards_process(n: int, baud: int, workdir: str, ready, stop, out_path: str)
         b.wait_image()
     ready.send([b.port_path for b in boards])
     stop.wait()
-    sent = {b.port_path: dict(b._sent) for b in boards}  # tick -> time_ns, the board's own log
+    sent = {b.port_path: dict(b.wire._sent) for b in boards}  # tick -> time_ns, the wire's own log (last 20,000)
     with open(out_path, "w") as f:
         json.dump({p: {str(k): v for k, v in d.items()} for p, d in sent.items()}, f)
     for b in boards:
