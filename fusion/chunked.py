@@ -253,8 +253,8 @@ class ChunkedFusion:
         if s.lat_deg is None or s.lon_deg is None:
             return {}
         n = t.shape[0]
-        cols = {c: np.full(n, np.nan) for c in (*TRACK_COLUMNS, "gps_valid")}
         nan = np.full(n, np.nan)
+        cols = {c: nan.copy() for c in (*TRACK_COLUMNS, "gps_valid")}
         alt = s.alt_m if s.alt_m is not None else nan
         speed = s.gps_speed_mps if s.gps_speed_mps is not None else nan
         course = s.gps_course_deg if s.gps_course_deg is not None else nan

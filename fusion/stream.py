@@ -201,8 +201,8 @@ class LiveFuser:
         samples = self._samples(t, np.asarray(records), gps)
         cols = self.engine.push(samples)
         utc = self._utc_column(t, samples)
-        out = {k: np.full(n, np.nan) for k in FUSED_COLUMNS}
-        out.update({k: v for k, v in cols.items() if k in out})
+        nan = np.full(n, np.nan)  # one array for every column the inputs leave empty (only read)
+        out = {k: cols.get(k, nan) for k in FUSED_COLUMNS}
         out["utc_ms"] = utc
         out["gyro_x_dps"], out["gyro_y_dps"], out["gyro_z_dps"] = np.degrees(samples.gyro_rps).T
         out["acc_x_mps2"], out["acc_y_mps2"], out["acc_z_mps2"] = samples.acc_mps2.T
