@@ -11,6 +11,8 @@ import createClient from "../vendor/openapi-fetch/index.js";
  * @typedef {import("./contract.js").Board} Board
  * @typedef {import("./contract.js").Recording} Recording
  * @typedef {import("./contract.js").Dump} Dump
+ * @typedef {import("./contract.js").Trip} Trip
+ * @typedef {import("./contract.js").TripEvent} TripEvent
  * @typedef {import("./contract.js").Job} Job
  * @typedef {import("./contract.js").Series} Series
  * @typedef {import("./contract.js").UploadResult} UploadResult
@@ -105,8 +107,24 @@ export const api = {
       params: { path: { recording_id: id }, query: { fields: fields.join(","), points } },
     })),
 
+  /** @param {{board?: number, limit?: number}} [query] @returns {Promise<Dump[]>} */
+  dumps: (query = {}) => ok(client.GET("/api/dumps", { params: { query } })),
+
   /** @param {number} id @returns {Promise<Dump>} */
   dump: (id) => ok(client.GET("/api/dumps/{dump_id}", { params: { path: { dump_id: id } } })),
+
+  /** The dump's stored trip: segments, legs, stops, events, idle spans, verdict and track. @param {number} id @returns {Promise<Trip>} */
+  trip: (id) => ok(client.GET("/api/dumps/{dump_id}/trip", { params: { path: { dump_id: id } } })),
+
+  /** @param {number} id */
+  eventExportPaths: (id) => ({
+    csv: pathOf("/api/dumps/{dump_id}/events.csv", { dump_id: id }),
+    geojson: pathOf("/api/dumps/{dump_id}/events.geojson", { dump_id: id }),
+  }),
+
+  /** Mark an event reviewed (or not) with a note. @param {number} id @param {{reviewed: boolean, note: string}} review @returns {Promise<TripEvent>} */
+  reviewEvent: (id, review) =>
+    ok(client.PUT("/api/events/{event_id}/review", { params: { path: { event_id: id } }, body: review })),
 
   /** @param {number} id @returns {Promise<Job>} */
   job: (id) => ok(client.GET("/api/jobs/{job_id}", { params: { path: { job_id: id } } })),

@@ -16,6 +16,8 @@ export {};
  * @typedef {Schemas["ErrorResponse"]} ErrorResponse
  * @typedef {Schemas["SessionInfo"]} ViewerSession
  * @typedef {Schemas["PortInfo"]} PortInfo
+ * @typedef {Schemas["TripOut"]} Trip
+ * @typedef {Schemas["EventOut"]} TripEvent
  */
 
 /**

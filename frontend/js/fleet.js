@@ -28,6 +28,23 @@ function calibrationBadge(b) {
   return `<span class="badge warn" title="nominal datasheet scale factors; quadrature errors not compensated">nominal (not calibrated)</span>`;
 }
 
+/**
+ * Event counts by severity as badges ("2 high · 1 medium · 4 low"); "none" when there are none.
+ * @param {{high: number, medium: number, low: number, excursions?: number} | undefined} c
+ */
+export function countsHtml(c) {
+  if (!c) return `<span class="muted">–</span>`;
+  const parts = [];
+  if (c.high) parts.push(`<span class="badge bad" data-severity="high" title="events that fail the profile">${c.high} high</span>`);
+  if (c.medium) parts.push(`<span class="badge warn" data-severity="medium">${c.medium} medium</span>`);
+  if (c.low) parts.push(`<span class="badge" data-severity="low">${c.low} low</span>`);
+  if (c.excursions) parts.push(`<span class="badge warn" title="minutes beyond the profile's temperature or altitude limits">${c.excursions} min excursion</span>`);
+  return parts.length ? parts.join(" ") : `<span class="muted">none</span>`;
+}
+
+/** A key that puts the worst trips first: high, then medium, then low counts. */
+export const badnessKey = (c) => (c ? c.high * 1e8 + (c.excursions ? 1e7 : 0) + c.medium * 1e4 + c.low : -1);
+
 /** @param {Recording} r @returns {Summary} */
 const summaryOf = (r) => r.summary;
 
@@ -39,7 +56,7 @@ const COLUMNS = [
   { key: "distance", label: "Distance", num: true, get: (r) => distanceText(summaryOf(r).distance_m), sort: (r) => summaryOf(r).distance_m ?? 0 },
   { key: "vmax", label: "Max speed", num: true, get: (r) => speedText(summaryOf(r).max_speed_mps), sort: (r) => summaryOf(r).max_speed_mps ?? 0 },
   { key: "samples", label: "Samples", num: true, get: (r) => `${esc(r.n_samples)} <span class="muted">@ ${num(r.rate_hz, 0)} Hz</span>`, sort: (r) => r.n_samples },
-  { key: "source", label: "From", get: (r) => esc(r.source === "live" ? "live" : `dump ${r.dump_id ?? ""}`), sort: (r) => r.dump_id ?? 0 },
+  { key: "source", label: "From", get: (r) => (r.source === "live" || r.dump_id == null ? "live" : `dump ${esc(r.dump_id)} · <a href="#/dumps/${esc(r.dump_id)}/trip" title="The whole trip of this dump">trip</a>`), sort: (r) => r.dump_id ?? 0 },
 ];
 
 function distanceText(m) {
@@ -59,6 +76,7 @@ function speedText(v) {
  */
 export async function mount(el, { params }, app) {
   el.innerHTML = `<section class="panel" id="boards"><div class="panel-head"><h2>Boards</h2><span class="muted count"></span></div><div class="body">Loading…</div></section>
+    <section class="panel" id="trips"><div class="panel-head"><h2>Trips</h2><span class="muted">one per dump, the worst first</span><span class="muted count"></span></div><div class="body">Loading…</div></section>
     <section class="panel" id="recordings"><div class="panel-head"><h2>Recordings</h2>
       <div class="filters">
         <label>Board <select name="board"><option value="">all boards</option></select></label>
@@ -113,11 +131,13 @@ export async function mount(el, { params }, app) {
       return;
     }
     body.innerHTML = `<div class="table-scroll"><table class="data" id="boards-table"><thead><tr>
-      <th>Board</th><th>Calibration</th><th class="num">Recordings</th><th class="num">Dumps</th><th>Last dump received</th><th>Last recorded (UTC)</th><th>Notes</th></tr></thead>
-      <tbody>${state.boards
+      <th>Board</th><th>Calibration</th><th>Events</th><th class="num">Recordings</th><th class="num">Dumps</th><th>Last dump received</th><th>Last recorded (UTC)</th><th>Notes</th></tr></thead>
+      <tbody>${[...state.boards]
+        .sort((a, b) => badnessKey(b.event_counts) - badnessKey(a.event_counts)) // a box that had a bad trip comes first
         .map(
-          (b) => `<tr class="link" data-board="${b.serial}" title="Show this board's recordings">
-            <td><b>${esc(boardLabel(b))}</b></td><td>${calibrationBadge(b)}</td>
+          (b) => `<tr class="link${b.trips_failed ? " flagged" : ""}" data-board="${b.serial}" title="Show this board's recordings">
+            <td><b>${esc(boardLabel(b))}</b>${b.trips_failed ? ` <span class="badge bad" title="trips whose verdict is fail for the ${esc(b.transport_profile)} profile">${b.trips_failed} failed ${b.trips_failed === 1 ? "trip" : "trips"}</span>` : ""}</td><td>${calibrationBadge(b)}</td>
+            <td class="events" data-testid="board-events">${countsHtml(b.event_counts)}${b.events_unreviewed ? ` <span class="muted">· ${b.events_unreviewed} unreviewed</span>` : ""}</td>
             <td class="num">${esc(b.n_recordings ?? 0)}</td><td class="num">${esc(b.n_dumps ?? "–")}</td>
             <td>${b.last_dump_id != null ? `<span title="dump ${esc(b.last_dump_id)}">${esc(utc(b.last_dump_at))}</span>` : "–"}</td><td>${esc(utc(b.last_recorded_utc))}</td>
             <td class="muted">${esc(b.notes || "")}</td></tr>`,
@@ -128,6 +148,7 @@ export async function mount(el, { params }, app) {
         state.board = tr.dataset.board;
         boardSel.value = state.board;
         saveParams();
+        renderTrips();
         loadRecordings();
       }),
     );
@@ -199,7 +220,51 @@ export async function mount(el, { params }, app) {
     state.board = state.from = state.to = "";
     boardSel.value = fromIn.value = toIn.value = "";
     saveParams();
+    renderTrips();
     loadRecordings();
+  }
+
+  /** @type {import("./contract.js").Dump[]} */
+  let dumpRows = [];
+  function renderTrips() {
+    const panel = el.querySelector("#trips");
+    const body = panel.querySelector(".body");
+    const rows = dumpRows.filter((d) => !state.board || String(d.board_serial) === state.board);
+    panel.querySelector(".count").textContent = rows.length ? `${rows.length}` : "";
+    if (!rows.length) {
+      body.innerHTML = `<p class="muted">No trips${state.board ? " of this board" : ""} yet: each uploaded dump becomes a trip.</p>`;
+      return;
+    }
+    const verdictBadge = (v) => (v ? `<span class="badge ${v === "fail" ? "bad" : v === "pass" ? "ok" : "warn"}">${esc(v)}</span>` : `<span class="muted">no trip yet</span>`);
+    body.innerHTML = `<div class="table-scroll"><table class="data" id="trips-table"><thead><tr>
+      <th>Trip</th><th>Board</th><th>Received</th><th>Verdict</th><th>Events</th><th class="num">Unreviewed</th><th class="num">Recordings</th><th>File</th></tr></thead>
+      <tbody>${[...rows]
+        .sort((a, b) => badnessKey(b.event_counts) - badnessKey(a.event_counts) || b.id - a.id)
+        .map((d) => {
+          const b = boardById.get(d.board_serial);
+          return `<tr class="link${d.trip_verdict === "fail" ? " flagged" : ""}" data-dump="${d.id}" title="Open the trip">
+            <td><a href="#/dumps/${d.id}/trip">dump ${d.id}</a></td><td>${esc(b ? boardLabel(b) : d.board_serial != null ? `board #${d.board_serial}` : "–")}</td>
+            <td>${esc(utc(d.received_at))}</td><td>${verdictBadge(d.trip_verdict)}${d.trip_profile ? ` <span class="muted">${esc(d.trip_profile)}</span>` : ""}${d.trip_error ? ` <span class="muted" title="${esc(d.trip_error)}">no trip</span>` : ""}</td>
+            <td class="events" data-testid="dump-events">${countsHtml(d.event_counts)}</td><td class="num">${esc(d.events_unreviewed ?? 0)}</td>
+            <td class="num">${esc(d.recording_ids.length)}</td><td class="muted">${esc(d.filename || d.source)}</td></tr>`;
+        })
+        .join("")}</tbody></table></div>`;
+    body.querySelectorAll("tr[data-dump]").forEach((tr) =>
+      tr.addEventListener("click", (e) => {
+        if (e.target.closest("a")) return;
+        location.hash = `#/dumps/${tr.dataset.dump}/trip`;
+      }),
+    );
+  }
+
+  async function loadTrips() {
+    try {
+      dumpRows = await api.dumps({ limit: 500 });
+    } catch (err) {
+      el.querySelector("#trips .body").innerHTML = `<p class="bad">Could not load the trips: ${esc(err.message)}</p>`;
+      return;
+    }
+    renderTrips();
   }
 
   async function loadBoards() {
@@ -241,6 +306,7 @@ export async function mount(el, { params }, app) {
   boardSel.addEventListener("change", () => {
     state.board = boardSel.value;
     saveParams();
+    renderTrips();
     loadRecordings();
   });
   fromIn.addEventListener("change", () => {
@@ -257,7 +323,7 @@ export async function mount(el, { params }, app) {
 
   const reload = async () => {
     await loadBoards();
-    await loadRecordings();
+    await Promise.all([loadTrips(), loadRecordings()]);
   };
   // An upload finished, or a live recording closed: the lists change under us.
   const unsubscribe = store.subscribe("fleet", (now, old) => {

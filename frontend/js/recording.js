@@ -92,6 +92,7 @@ export async function mount(el, { match, params }) {
           ${damage.records_dropped ? `<span class="warn">${esc(plural(damage.records_dropped, "record"))} lost in damaged pages</span>` : ""}
         </div>${damageHtml(rec.damage_summary)}</div>
       <span class="spacer"></span>
+      ${rec.dump_id != null ? `<a class="trip-link" href="#/dumps/${rec.dump_id}/trip" title="Every segment of this dump on one map, with its legs, stops and events">Trip of dump ${rec.dump_id}</a>` : ""}
       <div class="exports muted">Export:
         <a href="${exportPath.csv}" download>CSV</a> ·
         <a href="${exportPath.gpx}" download>GPX</a> ·

@@ -210,7 +210,7 @@ class UploadRow {
     const lost = (salvage?.lost?.length || 0) > 0 || (report.records_dropped || 0) > 0 || (report.pages_corrupt || 0) > 0 || (report.pages_torn || 0) > 0;
     this.setState("done", lost ? "done, with damage" : "done", 1);
     this.el.dataset.damaged = String(lost);
-    this.showDetail(`${reportHtml(report, recs, salvage)}${recordingLinks(recs)}`);
+    this.showDetail(`${reportHtml(report, recs, salvage)}${tripLink(dumpId, recs)}${recordingLinks(recs)}`);
     this.finished = true;
     this.manager.onRecordingsChanged();
   }
@@ -222,7 +222,7 @@ class UploadRow {
     const when = dump.received_at ? ` on ${esc(utc(dump.received_at))}` : "";
     const name = dump.filename && dump.filename !== this.file.name ? ` (as ${esc(dump.filename)})` : "";
     this.showDetail(`This exact file is already there: dump ${esc(dump.id)}, received${when}${name}. Nothing new was stored.
-      ${recordingLinks(recs)}`);
+      ${tripLink(dump.id, recs)}${recordingLinks(recs)}`);
     this.finished = true;
   }
 }
@@ -252,6 +252,12 @@ export function reportHtml(r, recs, salvage) {
   const warnings = (r.warnings || []).map((w) => `<li>${esc(w)}</li>`).join("");
   if (warnings) rows.push(["parser notes", `<ul class="muted notes">${warnings}</ul>`]);
   return `<dl class="report-list">${rows.map(([k, v]) => `<dt>${k}</dt><dd>${v}</dd>`).join("")}</dl>`;
+}
+
+/** The dump's trip page (all its segments on one map, the events). @param {number} dumpId @param {Recording[]} recs */
+function tripLink(dumpId, recs) {
+  if (!recs.length) return "";
+  return `<div style="margin-top:.35rem"><a href="#/dumps/${dumpId}/trip" data-trip="${dumpId}"><b>Trip</b>: every segment on one map, legs, stops and events</a></div>`;
 }
 
 /** A link per recording that says which is which: trigger, start time and duration, in the

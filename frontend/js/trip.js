@@ -1,0 +1,236 @@
+// A dump's trip page (#/dumps/<id>/trip): every segment on one map with the legs by mode, stops
+// and events; the whole trip on one time axis with the idle spans compressed; the profile's
+// verdict; start, end, duration, distance and the legs table; the event table with review.
+// Query: kind=, severity=, sort=, dir= (the table), event=<id> (the selected event).
+
+import { api } from "./api.js";
+import { boardLabel } from "./fleet.js";
+import { duration, esc, num, plural, utc } from "./format.js";
+import { replaceParams } from "./url.js";
+import { TripMap, modeStyle, tileSetting, saveTileSetting, kindStyle } from "./tripmap.js";
+import { TripAxis } from "./triptime.js";
+import { EventTable, placeText } from "./eventtable.js";
+
+/**
+ * @typedef {import("./contract.js").Trip} Trip
+ * @typedef {import("./contract.js").TripEvent} TripEvent
+ */
+
+export function distanceText(m) {
+  if (m == null || !Number.isFinite(m)) return "–";
+  return m >= 1000 ? `${(m / 1000).toFixed(2)} km` : `${m.toFixed(0)} m`;
+}
+
+const speedText = (v) => (v == null || !Number.isFinite(v) ? "–" : `${num(v, 1)} m/s`);
+
+/** The track's points of each leg ([lat, lon]), from the track's per-point leg index. @param {Trip} trip */
+function legLines(trip) {
+  const tr = trip.track;
+  /** @type {Map<string, [number, number][]>} keyed leg index and segment: a line never jumps an idle span */
+  const lines = new Map();
+  for (let i = 0; i < tr.t_s.length; i++) {
+    const leg = tr.leg[i];
+    if (leg == null) continue;
+    const key = `${leg}:${tr.segment_index[i]}`;
+    if (!lines.has(key)) lines.set(key, []);
+    lines.get(key).push([tr.lat_deg[i], tr.lon_deg[i]]);
+  }
+  return [...lines.entries()].map(([key, points]) => {
+    const leg = trip.legs[Number(key.split(":")[0])];
+    const s = modeStyle(leg?.mode);
+    return {
+      mode: leg?.mode ?? "other",
+      label: leg ? `${s.label}: ${duration(leg.duration_s)}, ${distanceText(leg.distance_m)}` : s.label,
+      points,
+    };
+  });
+}
+
+/** Where an event happened: its place, else the track's position nearest in time. @param {Trip} trip */
+function positionOf(trip, t_s, place) {
+  if (place && Number.isFinite(place.lat_deg) && Number.isFinite(place.lon_deg)) return [place.lat_deg, place.lon_deg];
+  const ts = trip.track.t_s;
+  if (!ts.length) return null;
+  let best = 0;
+  for (let i = 1; i < ts.length; i++) if (Math.abs(ts[i] - t_s) < Math.abs(ts[best] - t_s)) best = i;
+  return Math.abs(ts[best] - t_s) < 120 ? [trip.track.lat_deg[best], trip.track.lon_deg[best]] : null;
+}
+
+/** @param {TripEvent} e */
+const eventTitle = (e) => `${kindStyle(e.kind).label} · ${e.label} · ${e.severity} · ${e.utc_ms != null ? utc(e.utc_ms) : `+${duration(e.t_s)}`}`;
+
+/** @param {Trip} trip */
+function verdictHtml(trip) {
+  const failed = trip.events.filter((e) => e.verdict === "fail");
+  const v = trip.verdict;
+  const cls = v === "fail" ? "bad" : v === "pass" ? "ok" : "warn";
+  const why =
+    v === "fail"
+      ? `failed by ${plural(failed.length, "event")}: ${failed
+          .map((e) => `<a href="#" data-select="${e.id}">${esc(kindStyle(e.kind).label)} ${esc(e.label)}</a>`)
+          .join(", ")}${(trip.excursions ?? []).length ? ` and ${plural(trip.excursions.length, "excursion")}` : ""}`
+      : v === "pass"
+        ? "no event reaches the profile's limits"
+        : "some figures are indicative or bounded: they cannot show the limit was kept";
+  return `<div class="verdict ${cls}" data-testid="verdict"><b>${esc(v ?? "no verdict")}</b> for the <b>${esc(trip.profile)}</b> profile · ${why}</div>`;
+}
+
+/** @param {Trip} trip */
+function legsTableHtml(trip) {
+  if (!trip.legs.length) return `<p class="muted">No legs: the trip has no motion states.</p>`;
+  return `<div class="table-scroll"><table class="data" id="legs-table"><thead><tr>
+    <th>Mode</th><th>Start (UTC)</th><th>End (UTC)</th><th class="num">Duration</th><th class="num">Distance</th>
+    <th class="num">Mean speed</th><th class="num">Max speed</th><th class="num">Confidence</th><th class="num">Recorded</th><th>From</th><th>To</th></tr></thead>
+    <tbody>${trip.legs
+      .map((l) => {
+        const s = modeStyle(l.mode);
+        return `<tr data-mode="${esc(l.mode)}"><td><svg width="26" height="10" aria-hidden="true"><line x1="1" y1="5" x2="25" y2="5" stroke="${s.color}" stroke-width="4" stroke-dasharray="${s.dash}"/></svg> ${esc(s.label)}</td>
+          <td>${esc(utc(l.start_utc_ms))}</td><td>${esc(utc(l.end_utc_ms))}</td><td class="num">${esc(duration(l.duration_s))}</td>
+          <td class="num">${esc(distanceText(l.distance_m))}</td><td class="num">${esc(speedText(l.mean_speed_mps))}</td><td class="num">${esc(speedText(l.max_speed_mps))}</td>
+          <td class="num">${num((l.confidence ?? NaN) * 100, 0)} %</td><td class="num">${num((l.recorded_fraction ?? NaN) * 100, 0)} %</td>
+          <td>${esc(l.start_place?.name ?? "–")}</td><td>${esc(l.end_place?.name ?? "–")}</td></tr>`;
+      })
+      .join("")}</tbody></table></div>`;
+}
+
+/** @param {HTMLElement} el */
+function tileSettingHtml() {
+  const t = tileSetting();
+  return `<details class="tile-setting"><summary>Basemap: ${t ? "your tile source" : "built-in, offline"}</summary>
+    <p class="muted">The built-in basemap is Natural Earth at 1:50m (land, coastlines, borders) with GeoNames places of 50,000+ inhabitants: it works offline and nothing is fetched. For street detail, give a tile URL of your own, e.g. a local tile server in front of a PMTiles or MBTiles file (<code>http://127.0.0.1:8080/{z}/{x}/{y}.png</code>). It is kept in this browser only.</p>
+    <label>Tile URL <input type="url" name="tile-url" size="48" value="${esc(t?.url ?? "")}" placeholder="http://127.0.0.1:8080/{z}/{x}/{y}.png"></label>
+    <label>Attribution <input type="text" name="tile-attribution" size="24" value="${esc(t?.attribution ?? "")}"></label>
+    <button type="button" name="tile-save">Use</button> <button type="button" name="tile-clear">Built-in only</button></details>`;
+}
+
+/**
+ * @param {HTMLElement} el
+ * @param {{match: RegExpMatchArray, params: URLSearchParams}} route
+ */
+export async function mount(el, { match, params }) {
+  const id = Number(match[1]);
+  el.innerHTML = `<p class="muted">Loading the trip of dump ${id}…</p>`;
+  /** @type {Trip} */
+  let trip;
+  try {
+    trip = await api.trip(id);
+  } catch (err) {
+    el.innerHTML = `<div class="empty"><h2>The trip of dump ${id} is not available</h2><p>${esc(err.message)}</p>
+      <div class="actions"><a href="#/">Back to the fleet overview</a></div></div>`;
+    return { dispose() {} };
+  }
+  const dump = trip.dump;
+  const exports = api.eventExportPaths(id);
+  const end_utc = trip.start_utc_ms != null ? trip.start_utc_ms + trip.duration_s * 1000 : null;
+  const distance = trip.legs.reduce((a, l) => a + (Number.isFinite(l.distance_m) ? l.distance_m : 0), 0);
+  el.innerHTML = `<div class="rec-head trip-head">
+      <div><h1>Trip of dump ${id} <span class="muted">· ${esc(boardLabel({ serial: dump.board_serial, name: dump.board_name }))}</span></h1>
+        <div class="facts">
+          <span>start <b>${esc(utc(trip.start_utc_ms))}</b></span>
+          <span>end <b>${esc(utc(end_utc))}</b></span>
+          <span>duration <b>${esc(duration(trip.duration_s))}</b> <span class="muted">(${esc(duration(trip.recorded_s))} recorded)</span></span>
+          <span>distance <b>${esc(distanceText(distance))}</b></span>
+          <span><b>${esc(plural(trip.segments.length, "segment"))}</b>, ${esc(plural(trip.legs.length, "leg"))}, ${esc(plural(trip.stops.length, "stop"))}, ${esc(plural(trip.events.length, "event"))}</span>
+        </div>${verdictHtml(trip)}</div>
+      <span class="spacer"></span>
+      <div class="exports muted">Events: <a href="${exports.csv}" download>CSV</a> · <a href="${exports.geojson}" download>GeoJSON</a></div>
+    </div>
+    <section class="panel trip-axis-panel"><div class="panel-head"><h2>Time axis</h2><span class="muted">the whole trip; idle spans compressed</span></div><div class="trip-axis" data-testid="trip-axis"></div></section>
+    <div class="trip-grid">
+      <section class="panel"><div class="panel-head"><h2>Map</h2><span class="muted">every segment (Fig 5 over the whole trip)</span></div>
+        <div class="trip-map" data-testid="trip-map"></div>${tileSettingHtml()}</section>
+      <section class="panel"><div class="panel-head"><h2>Legs</h2></div>${legsTableHtml(trip)}
+        <h2 style="margin-top:1rem">Stops</h2>${
+          trip.stops.length
+            ? `<div class="table-scroll"><table class="data" id="stops-table"><thead><tr><th>Start (UTC)</th><th class="num">Duration</th><th>Place</th></tr></thead><tbody>${trip.stops
+                .map((s) => `<tr><td>${esc(utc(s.start_utc_ms))}</td><td class="num">${esc(duration(s.duration_s))}</td><td>${esc(s.place?.name ?? (s.place ? `${num(s.place.lat_deg, 4)}, ${num(s.place.lon_deg, 4)}` : "–"))}</td></tr>`)
+                .join("")}</tbody></table></div>`
+            : `<p class="muted">No stops of a minute or more.</p>`
+        }</section>
+    </div>
+    <section class="panel" id="events"><div class="panel-head"><h2>Events</h2><span class="muted">shocks, drops and tilts, judged by the ${esc(trip.profile)} profile</span></div><div class="event-table"></div></section>`;
+
+  /** @param {number | null} eventId */
+  function select(eventId) {
+    selected = eventId;
+    map.select(eventId);
+    axis.select(eventId);
+    table.select(eventId);
+    const p = new URLSearchParams(location.hash.split("?")[1] || "");
+    if (eventId != null) p.set("event", String(eventId));
+    else p.delete("event");
+    replaceParams(p);
+  }
+  let selected = null;
+
+  const map = new TripMap(el.querySelector(".trip-map"), { onSelectEvent: select });
+  const axis = new TripAxis(el.querySelector(".trip-axis"), { onSelectEvent: select });
+  const table = new EventTable(el.querySelector(".event-table"), {
+    onSelect: select,
+    onParams: (s) => {
+      const p = new URLSearchParams();
+      if (s.kind) p.set("kind", s.kind);
+      if (s.severity) p.set("severity", s.severity);
+      if (s.sort !== "t") p.set("sort", s.sort);
+      if (s.dir !== "asc") p.set("dir", s.dir);
+      if (selected != null) p.set("event", String(selected));
+      replaceParams(p);
+    },
+  });
+
+  const located = trip.events.map((e) => ({ e, at: positionOf(trip, e.t_s, e.place) })).filter((x) => x.at);
+  map.setTrip({
+    legs: legLines(trip),
+    stops: trip.stops
+      .filter((s) => s.place)
+      .map((s, i) => ({ id: `stop-${i}`, lat: s.place.lat_deg, lon: s.place.lon_deg, title: `stop ${duration(s.duration_s)}${s.place.name ? ` · ${s.place.name}` : ""} · from ${utc(s.start_utc_ms)}` })),
+    events: located.map(({ e, at }) => ({ id: e.id, kind: e.kind, severity: e.severity, lat: at[0], lon: at[1], title: `${eventTitle(e)} · ${placeText(e)}` })),
+  });
+  map.drawBasemap().catch((err) => console.error("basemap", err));
+  axis.set({
+    start_s: trip.start_s,
+    end_s: trip.end_s,
+    start_utc_ms: trip.start_utc_ms,
+    idle: trip.idle,
+    legs: trip.legs,
+    segments: trip.segments,
+    events: trip.events.map((e) => ({ id: e.id, kind: e.kind, severity: e.severity, t_s: e.t_s, title: eventTitle(e) })),
+  });
+  table.setEvents(trip.events);
+
+  function apply(p) {
+    table.setParams({ kind: p.get("kind") || "", severity: p.get("severity") || "", sort: p.get("sort") || "t", dir: p.get("dir") || "asc" });
+    const ev = p.get("event");
+    if (ev && trip.events.some((e) => e.id === Number(ev))) select(Number(ev));
+  }
+  apply(params);
+
+  el.querySelector(".verdict")?.addEventListener("click", (e) => {
+    const a = e.target.closest("[data-select]");
+    if (!a) return;
+    e.preventDefault();
+    select(Number(a.dataset.select));
+  });
+  const setting = el.querySelector(".tile-setting");
+  setting.querySelector("[name=tile-save]").addEventListener("click", () => {
+    const url = setting.querySelector("[name=tile-url]").value.trim();
+    saveTileSetting(url ? { url, attribution: setting.querySelector("[name=tile-attribution]").value.trim() } : null);
+    location.reload();
+  });
+  setting.querySelector("[name=tile-clear]").addEventListener("click", () => {
+    saveTileSetting(null);
+    location.reload();
+  });
+
+  window.mrec = Object.assign(window.mrec || {}, { trip: { data: trip, map, axis, table, select } });
+  return {
+    update(p) {
+      apply(p);
+    },
+    dispose() {
+      map.dispose();
+      axis.dispose();
+      if (window.mrec?.trip?.map === map) delete window.mrec.trip;
+    },
+  };
+}
