@@ -1,0 +1,273 @@
+"""The trip page (issue 14 section 3) in Chromium, on a real server and `mrec worker` with the
+simulator's storage box (11 segments, shocks, a drop, a tilt) uploaded through the API: the map
+draws the offline basemap and the trip's legs with no request leaving 127.0.0.1, the markers and
+the event table hold the API's events, sort and filter work, a row selects the event on the map
+and the time axis and links to the recording at that moment, a review is saved and shown after
+a reload, and the fleet page shows the event counts by severity."""
+
+from __future__ import annotations
+
+import httpx
+import pytest
+from frontend_testkit import upload, wait_job
+
+pytestmark = pytest.mark.browser
+
+SEVERITY_ORDER = {"high": 3, "medium": 2, "low": 1}
+
+
+def storage_box_image() -> bytes:
+    from simulator import simulate
+
+    return simulate("storage-box", seed=1, duration_scale=0.05).image()
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory):
+    """A real server and worker on a temp data dir, the storage box uploaded, fused, its trip stored."""
+    from server_testkit import ServerThread, WorkerProcess
+
+    from backend.settings import load_settings
+
+    data_dir = tmp_path_factory.mktemp("data")
+    worker = WorkerProcess(data_dir, keep_output=False)
+    try:
+        with (
+            ServerThread(load_settings(data_dir, lease_s=5.0)) as srv,
+            httpx.Client(base_url=srv.url, timeout=120) as c,
+        ):
+            body = upload(c, storage_box_image(), "storage-box.bin")
+            assert wait_job(c, body["job"]["id"], worker)["state"] == "done"
+            dump_id = body["dump"]["id"]
+            trip = c.get(f"/api/dumps/{dump_id}/trip")
+            assert trip.status_code == 200, trip.text
+            yield {"server": srv, "client": c, "dump_id": dump_id, "trip": trip.json()}
+    finally:
+        worker.stop()
+
+
+def open_trip(rp, site, query: str = ""):
+    page = rp.page
+    page.goto(f"{site['server'].url}/#/dumps/{site['dump_id']}/trip{query}")
+    page.wait_for_function("window.mrec && window.mrec.trip && window.mrec.trip.map.basemap")
+    return page
+
+
+def test_the_map_draws_the_basemap_and_every_leg_offline(site, make_page, output_dir):
+    trip = site["trip"]
+    assert trip["legs"] and trip["events"], "the storage box's trip has legs and events"
+    rp = make_page(1280, 900)
+    page = open_trip(rp, site)
+    page.screenshot(path=str(output_dir / "trip-01-page-1280x900.png"), full_page=True)
+
+    # the basemap: Natural Earth land polygons on the canvas, borders and coastlines
+    drawn = page.evaluate(
+        """() => { const b = window.mrec.trip.map.basemap;
+             return {land: b.land.getLayers().length, borders: b.borders.getLayers().length, places: b.places.length}; }"""
+    )
+    assert drawn["land"] > 100 and drawn["borders"] > 0 and drawn["places"] > 1000, drawn
+    # the canvas holds land (not only the water background) where the trip is
+    land_pixels = page.evaluate(
+        """() => { const c = document.querySelector('.trip-map canvas'); const g = c.getContext('2d');
+             const d = g.getImageData(0, 0, c.width, c.height).data; let n = 0;
+             for (let i = 0; i < d.length; i += 4) if (d[i+3] > 0) n++; return n; }"""
+    )
+    assert land_pixels > 0
+
+    # every leg with a track is a line on the map, in its mode's class; the legend names each mode
+    modes = {leg["mode"] for leg in trip["legs"]}
+    lines = page.locator(".trip-map path.trip-leg")
+    assert lines.count() >= 1
+    line_modes = {
+        c.split("mode-")[1].split()[0] for c in lines.evaluate_all("els => els.map(e => e.getAttribute('class'))")
+    }
+    assert line_modes <= modes
+    legend = page.locator("[data-testid=map-legend] .row[data-mode]")
+    assert set(legend.evaluate_all("els => els.map(e => e.dataset.mode)")) == line_modes
+
+    # the markers are the API's events (those with a position) by kind letter and severity
+    marks = page.locator(".trip-map .ev-mark[data-event]")
+    api_located = [e for e in trip["events"] if e["place"]]
+    assert marks.count() == len(api_located)
+    for e in api_located:
+        m = page.locator(f'.trip-map .ev-mark[data-event="{e["id"]}"]')
+        assert m.inner_text() == {"shock": "S", "drop": "D", "tilt": "T"}[e["kind"]]
+        assert f"sev-{e['severity']}" in m.get_attribute("class")
+    assert page.locator(".trip-map .stop-mark").count() == len([s for s in trip["stops"] if s["place"]])
+
+    # the time axis: one mark per event, the idle spans compressed and labelled
+    assert page.locator("[data-testid=trip-axis] .axis-event").count() == len(trip["events"])
+    idle_labels = page.locator("[data-testid=trip-axis] .axis-idle text").all_inner_texts()
+    assert idle_labels and all(t.startswith("idle ") for t in idle_labels)
+    assert page.locator("[data-testid=verdict]").inner_text().startswith(trip["verdict"])
+
+    assert rp.outside_requests() == [], rp.outside_requests()
+    assert rp.errors == []
+
+
+def test_the_event_table_matches_the_api_and_sorts_and_filters(site, make_page):
+    trip = site["trip"]
+    rp = make_page(1280, 900)
+    page = open_trip(rp, site)
+    rows = page.locator("#events-table tbody tr")
+    assert rows.count() == len(trip["events"])
+    by_id = {e["id"]: e for e in trip["events"]}
+    for i in range(rows.count()):
+        row = rows.nth(i)
+        e = by_id[int(row.get_attribute("data-event"))]
+        assert row.locator("td.figure").inner_text() == e["label"]
+        if e["quality"] == "indicative":
+            assert "indicative (5 Hz)" in row.locator("td.quality").inner_text()
+        if e["quality"] == "saturated":
+            assert "saturated" in row.locator("td.quality").inner_text()
+            assert "≥" in row.locator("td.details").inner_text()
+    # default order: time
+    ids = [int(x) for x in rows.evaluate_all("els => els.map(e => e.dataset.event)")]
+    assert ids == [e["id"] for e in sorted(trip["events"], key=lambda e: e["t_s"])]
+
+    # sort by severity, worst first (a second click)
+    page.locator('#events-table th[data-key="severity"]').click()
+    page.locator('#events-table th[data-key="severity"]').click()
+    sev = rows.evaluate_all("els => els.map(e => e.dataset.severity)")
+    assert [SEVERITY_ORDER[s] for s in sev] == sorted((SEVERITY_ORDER[s] for s in sev), reverse=True)
+    assert "sort=severity" in page.url and "dir=desc" in page.url
+
+    # filter by kind, then by severity too; the URL keeps them
+    kinds = sorted({e["kind"] for e in trip["events"]})
+    page.select_option('select[name="kind"]', kinds[0])
+    assert set(rows.evaluate_all("els => els.map(e => e.dataset.kind)")) == {kinds[0]}
+    assert rows.count() == sum(e["kind"] == kinds[0] for e in trip["events"])
+    severity = next(e["severity"] for e in trip["events"] if e["kind"] == kinds[0])
+    page.select_option('select[name="severity"]', severity)
+    assert rows.count() == sum(e["kind"] == kinds[0] and e["severity"] == severity for e in trip["events"])
+    assert f"kind={kinds[0]}" in page.url and f"severity={severity}" in page.url
+    page.select_option('select[name="kind"]', "")
+    page.select_option('select[name="severity"]', "")
+    assert rows.count() == len(trip["events"])
+    assert rp.errors == []
+
+
+def test_a_row_selects_the_event_and_links_to_the_recording_at_that_time(site, make_page):
+    trip = site["trip"]
+    e = next(e for e in trip["events"] if e["place"] and e["recording_id"] is not None)
+    rp = make_page(1280, 900)
+    page = open_trip(rp, site)
+    row = page.locator(f'#events-table tr[data-event="{e["id"]}"]')
+    row.locator("td.figure").click()
+    assert "selected" in row.get_attribute("class")
+    assert page.locator(f'.trip-map .map-event.selected .ev-mark[data-event="{e["id"]}"]').count() == 1
+    assert page.locator(f'[data-testid=trip-axis] .axis-event.selected[data-event="{e["id"]}"]').count() == 1
+    assert page.locator("[data-testid=trip-axis] .axis-cursor").count() == 1
+    assert f"event={e['id']}" in page.url
+    href = row.locator("a", has_text="recording").get_attribute("href")
+    assert href == f"#/recordings/{e['recording_id']}?t={max(0.0, e['t_recording_s']):.2f}&event={e['id']}"
+
+    # the selection is in the URL: a second page opens with it selected
+    rp2 = make_page(1280, 900)
+    page2 = open_trip(rp2, site, f"?event={e['id']}")
+    assert "selected" in page2.locator(f'#events-table tr[data-event="{e["id"]}"]').get_attribute("class")
+
+    # a marker click selects its row
+    other = next((x for x in trip["events"] if x["place"] and x["id"] != e["id"]), None)
+    if other is not None:
+        page.locator(f'.trip-map .ev-mark[data-event="{other["id"]}"]').click()
+        assert "selected" in page.locator(f'#events-table tr[data-event="{other["id"]}"]').get_attribute("class")
+    assert rp.errors == [] and rp2.errors == []
+
+
+def test_a_review_is_saved_and_shown_after_a_reload(site, make_page):
+    trip = site["trip"]
+    e = trip["events"][0]
+    rp = make_page(1280, 900)
+    page = open_trip(rp, site)
+    row = page.locator(f'#events-table tr[data-event="{e["id"]}"]')
+    row.locator("input[name=note]").fill("checked the crate: corner dented, contents fine")
+    row.locator("input[name=reviewed]").check()
+    page.wait_for_function(
+        "id => document.querySelector(`#events-table tr[data-event='${id}'] .saved`).textContent === 'saved'",
+        arg=e["id"],
+    )
+    stored = site["client"].get(f"/api/events/{e['id']}").json()
+    assert stored["review"]["reviewed"] is True
+    assert stored["review"]["note"] == "checked the crate: corner dented, contents fine"
+
+    page.reload()
+    page.wait_for_function("window.mrec && window.mrec.trip")
+    row = page.locator(f'#events-table tr[data-event="{e["id"]}"]')
+    assert row.locator("input[name=reviewed]").is_checked()
+    assert row.locator("input[name=note]").input_value() == "checked the crate: corner dented, contents fine"
+
+    # the note goes with the exports
+    csv = site["client"].get(f"/api/dumps/{site['dump_id']}/events.csv").text
+    assert "corner dented" in csv
+    assert page.locator(f'a[href="/api/dumps/{site["dump_id"]}/events.csv"]').count() == 1
+    assert page.locator(f'a[href="/api/dumps/{site["dump_id"]}/events.geojson"]').count() == 1
+    assert rp.errors == []
+
+
+def test_the_fleet_shows_each_board_and_dump_event_counts(site, make_page, output_dir):
+    c = site["client"]
+    boards = c.get("/api/boards").json()
+    dump = c.get(f"/api/dumps/{site['dump_id']}").json()
+    rp = make_page(1280, 900)
+    page = rp.page
+    page.goto(site["server"].url + "/")
+    page.locator("#trips-table").wait_for()
+    page.screenshot(path=str(output_dir / "trip-02-fleet-1280x900.png"), full_page=True)
+
+    def counts(cell) -> dict:
+        out = {"high": 0, "medium": 0, "low": 0}
+        for badge in cell.locator("[data-severity]").all():
+            out[badge.get_attribute("data-severity")] = int(badge.inner_text().split()[0])
+        return out
+
+    for b in boards:
+        cell = page.locator(f'#boards-table tr[data-board="{b["serial"]}"] [data-testid=board-events]')
+        want = {k: b["event_counts"][k] for k in ("high", "medium", "low")}
+        assert counts(cell) == want
+    row = page.locator(f'#trips-table tr[data-dump="{site["dump_id"]}"]')
+    want = {k: dump["event_counts"][k] for k in ("high", "medium", "low")}
+    assert counts(row.locator("[data-testid=dump-events]")) == want
+    assert sum(want.values()) == len(site["trip"]["events"])
+    if dump["trip_verdict"] == "fail":
+        assert "flagged" in row.get_attribute("class")
+    row.locator("a", has_text=f"dump {site['dump_id']}").click()
+    page.wait_for_function("window.mrec && window.mrec.trip")
+    assert page.url.endswith(f"#/dumps/{site['dump_id']}/trip")
+    assert rp.errors == []
+
+
+def test_no_tile_is_fetched_unless_configured(site, make_page):
+    """The built-in basemap fetches nothing; a tile source the user set is used (here a path on
+    the test server, which answers 404: the request is what counts)."""
+    rp = make_page(1280, 900)
+    page = open_trip(rp, site)
+    assert not [u for u in rp.requests if "/tiles/" in u]
+    assert "built-in, offline" in page.locator(".tile-setting summary").inner_text()
+    page.locator(".tile-setting summary").click()
+    page.locator("[name=tile-url]").fill(site["server"].url + "/tiles/{z}/{x}/{y}.png")
+    page.locator("[name=tile-save]").click()
+    page.wait_for_function("window.mrec && window.mrec.trip && window.mrec.trip.map.tiles")
+    page.wait_for_function("() => performance.getEntriesByType('resource').some(r => r.name.includes('/tiles/'))")
+    assert "your tile source" in page.locator(".tile-setting summary").inner_text()
+    page.locator(".tile-setting summary").click()
+    page.locator("[name=tile-clear]").click()
+    page.wait_for_function("window.mrec && window.mrec.trip && window.mrec.trip.map.basemap")
+    assert page.evaluate("window.mrec.trip.map.tiles") is None
+    assert rp.outside_requests() == []
+
+
+def test_the_time_scale_compresses_idle_spans(site, make_page):
+    """Recorded time linear, each idle span at most 84 px, the whole trip filling the width."""
+    rp = make_page(1280, 900)
+    page = open_trip(rp, site)
+    out = page.evaluate(
+        """async () => { const { compressedScale } = await import('/js/triptime.js');
+             const s = compressedScale(0, 4 * 3600 + 600, [{start_s: 300, end_s: 300 + 4 * 3600}], 1000);
+             return {xs: [0, 150, 300, 300 + 4 * 3600, 4 * 3600 + 450, 4 * 3600 + 600].map(s.toPx), widths: s.widths}; }"""
+    )
+    xs, widths = out["xs"], out["widths"]
+    assert xs == sorted(xs) and xs[0] == 0 and abs(xs[-1] - 1000) < 1e-6
+    assert widths == [84]
+    assert abs((xs[2] - xs[0]) - (xs[5] - xs[3])) < 1e-6  # 300 s either side: the same width
+    assert abs(xs[1] - xs[2] / 2) < 1e-6
