@@ -16,7 +16,7 @@ export {};
  * @typedef {Schemas["ErrorResponse"]} ErrorResponse
  * @typedef {Schemas["SessionInfo"]} ViewerSession
  * @typedef {Schemas["PortInfo"]} PortInfo
- * @typedef {Schemas["TripOut"]} Trip
+ * @typedef {Schemas["Trip"]} Trip
  * @typedef {Schemas["EventOut"]} TripEvent
  */
 

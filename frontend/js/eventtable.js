@@ -66,8 +66,7 @@ const COLUMNS = [
   { key: "kind", label: "Kind", sort: (e) => e.kind },
   { key: "severity", label: "Severity", sort: (e) => SEVERITY_ORDER[e.severity] ?? 0 },
   { key: "verdict", label: "Verdict", sort: (e) => e.verdict },
-  { key: "figure", label: "Figure", sort: (e) => e.peak_dynamic_g ?? e.height_m ?? e.max_tilt_deg ?? 0 },
-  { key: "quality", label: "Measured as", sort: (e) => e.quality },
+  { key: "figure", label: "Figure (measured as)", sort: (e) => e.peak_dynamic_g ?? e.height_m ?? e.max_tilt_deg ?? 0 },
   { key: "details", label: "Figures", sort: (e) => e.kind },
   { key: "place", label: "Place", sort: (e) => placeText(e) },
   { key: "review", label: "Review", sort: (e) => (e.review.reviewed ? 1 : 0) },
@@ -191,8 +190,7 @@ export class EventTable {
       <td><span class="ev-mark" style="--sev:${s.color}">${k.letter}</span> ${esc(k.label)}</td>
       <td><span class="sev-dot" style="background:${s.color}"></span>${esc(e.severity)}</td>
       <td><span class="badge ${verdict}" title="${esc(e.assessment?.reason || "")}">${esc(e.verdict)}</span></td>
-      <td class="figure"><b>${esc(e.label)}</b></td>
-      <td class="quality">${qualityText(e)}</td>
+      <td><b class="figure">${esc(e.label)}</b><div class="quality muted">${qualityText(e)}</div></td>
       <td class="details">${figuresText(e)}</td>
       <td>${esc(placeText(e))}</td>
       <td class="review"><label title="Mark as reviewed"><input type="checkbox" name="reviewed" ${e.review.reviewed ? "checked" : ""}> reviewed</label>

@@ -72,7 +72,7 @@ function verdictHtml(trip) {
       : v === "pass"
         ? "no event reaches the profile's limits"
         : "some figures are indicative or bounded: they cannot show the limit was kept";
-  return `<div class="verdict ${cls}" data-testid="verdict"><b>${esc(v ?? "no verdict")}</b> for the <b>${esc(trip.profile)}</b> profile · ${why}</div>`;
+  return `<div class="verdict ${cls}" data-testid="verdict"><b>${esc(v ?? "no verdict")}</b> for the <b title="${esc(trip.profile.description)}">${esc(trip.profile.name)}</b> profile · ${why}</div>`;
 }
 
 /** @param {Trip} trip */
@@ -93,7 +93,6 @@ function legsTableHtml(trip) {
       .join("")}</tbody></table></div>`;
 }
 
-/** @param {HTMLElement} el */
 function tileSettingHtml() {
   const t = tileSetting();
   return `<details class="tile-setting"><summary>Basemap: ${t ? "your tile source" : "built-in, offline"}</summary>
@@ -112,19 +111,23 @@ export async function mount(el, { match, params }) {
   el.innerHTML = `<p class="muted">Loading the trip of dump ${id}…</p>`;
   /** @type {Trip} */
   let trip;
+  /** @type {import("./contract.js").Board[]} */
+  let boards = [];
   try {
-    trip = await api.trip(id);
+    [trip, boards] = await Promise.all([api.trip(id), api.boards().catch(() => [])]);
   } catch (err) {
     el.innerHTML = `<div class="empty"><h2>The trip of dump ${id} is not available</h2><p>${esc(err.message)}</p>
       <div class="actions"><a href="#/">Back to the fleet overview</a></div></div>`;
     return { dispose() {} };
   }
-  const dump = trip.dump;
+  const board = boards.find((b) => b.serial === trip.board_serial) || { serial: trip.board_serial, name: null };
+  const start_s = Math.min(0, ...trip.segments.map((s) => s.start_s));
+  const end_s = Math.max(start_s + trip.duration_s, ...trip.segments.map((s) => s.end_s));
   const exports = api.eventExportPaths(id);
   const end_utc = trip.start_utc_ms != null ? trip.start_utc_ms + trip.duration_s * 1000 : null;
   const distance = trip.legs.reduce((a, l) => a + (Number.isFinite(l.distance_m) ? l.distance_m : 0), 0);
   el.innerHTML = `<div class="rec-head trip-head">
-      <div><h1>Trip of dump ${id} <span class="muted">· ${esc(boardLabel({ serial: dump.board_serial, name: dump.board_name }))}</span></h1>
+      <div><h1>Trip of dump ${id} <span class="muted">· ${esc(boardLabel(board))}</span></h1>
         <div class="facts">
           <span>start <b>${esc(utc(trip.start_utc_ms))}</b></span>
           <span>end <b>${esc(utc(end_utc))}</b></span>
@@ -139,8 +142,7 @@ export async function mount(el, { match, params }) {
     <div class="trip-grid">
       <section class="panel"><div class="panel-head"><h2>Map</h2><span class="muted">every segment (Fig 5 over the whole trip)</span></div>
         <div class="trip-map" data-testid="trip-map"></div>${tileSettingHtml()}</section>
-      <section class="panel"><div class="panel-head"><h2>Legs</h2></div>${legsTableHtml(trip)}
-        <h2 style="margin-top:1rem">Stops</h2>${
+      <section class="panel"><div class="panel-head"><h2>Stops</h2><span class="muted">a minute or more at rest</span></div>${
           trip.stops.length
             ? `<div class="table-scroll"><table class="data" id="stops-table"><thead><tr><th>Start (UTC)</th><th class="num">Duration</th><th>Place</th></tr></thead><tbody>${trip.stops
                 .map((s) => `<tr><td>${esc(utc(s.start_utc_ms))}</td><td class="num">${esc(duration(s.duration_s))}</td><td>${esc(s.place?.name ?? (s.place ? `${num(s.place.lat_deg, 4)}, ${num(s.place.lon_deg, 4)}` : "–"))}</td></tr>`)
@@ -148,7 +150,8 @@ export async function mount(el, { match, params }) {
             : `<p class="muted">No stops of a minute or more.</p>`
         }</section>
     </div>
-    <section class="panel" id="events"><div class="panel-head"><h2>Events</h2><span class="muted">shocks, drops and tilts, judged by the ${esc(trip.profile)} profile</span></div><div class="event-table"></div></section>`;
+    <section class="panel"><div class="panel-head"><h2>Legs</h2><span class="muted">by mode of transport, in time order</span></div>${legsTableHtml(trip)}</section>
+    <section class="panel" id="events"><div class="panel-head"><h2>Events</h2><span class="muted">shocks, drops and tilts, judged by the ${esc(trip.profile.name)} profile</span></div><div class="event-table"></div></section>`;
 
   /** @param {number | null} eventId */
   function select(eventId) {
@@ -188,8 +191,8 @@ export async function mount(el, { match, params }) {
   });
   map.drawBasemap().catch((err) => console.error("basemap", err));
   axis.set({
-    start_s: trip.start_s,
-    end_s: trip.end_s,
+    start_s,
+    end_s,
     start_utc_ms: trip.start_utc_ms,
     idle: trip.idle,
     legs: trip.legs,

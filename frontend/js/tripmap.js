@@ -13,15 +13,16 @@ import { esc } from "./format.js";
 
 /** Leg modes (transport.motion.MODES): colour, SVG dash pattern and the label in the legend. */
 export const MODES = {
-  rest: { color: "#7d8696", dash: "2 6", label: "at rest" },
-  handled: { color: "#8e44ad", dash: "1 5", label: "handled (carried)" },
-  lifted: { color: "#d35400", dash: "10 4 2 4", label: "forklift / lifted" },
-  road: { color: "#2f6fde", dash: "", label: "road vehicle" },
-  ship: { color: "#138d75", dash: "12 6", label: "ship" },
-  air: { color: "#c0392b", dash: "4 4", label: "aircraft" },
+  rest: { color: "#7d8696", dash: "2 6", label: "at rest", short: "rest", letter: "·" },
+  handled: { color: "#8e44ad", dash: "1 5", label: "handled (carried)", short: "carried", letter: "H" },
+  lifted: { color: "#d35400", dash: "10 4 2 4", label: "forklift / lifted", short: "lifted", letter: "L" },
+  road: { color: "#2f6fde", dash: "", label: "road vehicle", short: "road", letter: "R" },
+  ship: { color: "#138d75", dash: "12 6", label: "ship", short: "ship", letter: "S" },
+  air: { color: "#c0392b", dash: "4 4", label: "aircraft", short: "air", letter: "A" },
 };
-const OTHER_MODE = { color: "#555", dash: "3 3", label: "other" };
-export const modeStyle = (mode) => MODES[mode] || { ...OTHER_MODE, label: String(mode) };
+const OTHER_MODE = { color: "#555", dash: "3 3", label: "other", short: "other", letter: "?" };
+/** @param {string} mode */
+export const modeStyle = (mode) => MODES[mode] || { ...OTHER_MODE, label: String(mode), short: String(mode) };
 
 /** Severity for the dump's profile: high fails it. */
 export const SEVERITIES = {
@@ -203,19 +204,30 @@ export class TripMap {
       L.marker([stop.lat, stop.lon], {
         title: stop.title,
         icon: L.divIcon({ className: "map-stop", html: `<span class="stop-mark">P</span>`, iconSize: [18, 18] }),
+        zIndexOffset: -500, // under the events: a stop and an event often share a place
       })
         .bindTooltip(stop.title)
         .addTo(this.overlay);
     }
+    // Events at (nearly) one place sit side by side in a row centred on it, so each can be clicked.
+    const key = (ev) => `${ev.lat.toFixed(4)}:${ev.lon.toFixed(4)}`;
+    const groups = new Map();
+    for (const ev of events) groups.set(key(ev), (groups.get(key(ev)) || 0) + 1);
+    const placed = new Map();
     for (const ev of events) {
       const k = kindStyle(ev.kind);
+      const n = groups.get(key(ev));
+      const i = placed.get(key(ev)) || 0;
+      placed.set(key(ev), i + 1);
       const m = L.marker([ev.lat, ev.lon], {
         title: ev.title,
+        zIndexOffset: 500,
         riseOnHover: true,
         icon: L.divIcon({
           className: "map-event",
           html: `<span class="ev-mark sev-${esc(ev.severity)}" data-event="${ev.id}" style="--sev:${severityStyle(ev.severity).color}">${k.letter}</span>`,
           iconSize: [20, 20],
+          iconAnchor: [10 + ((n - 1) / 2 - i) * 22, 10],
         }),
       })
         .bindTooltip(ev.title)
@@ -230,7 +242,9 @@ export class TripMap {
 
   /** Highlight one event's marker and bring it into view. @param {number | null} id */
   select(id) {
-    if (this.selected != null) this.eventMarkers.get(this.selected)?.getElement()?.classList.remove("selected");
+    const before = this.selected != null ? this.eventMarkers.get(this.selected) : null;
+    before?.getElement()?.classList.remove("selected");
+    before?.setZIndexOffset(500);
     this.selected = id;
     const m = id != null ? this.eventMarkers.get(id) : null;
     if (!m) return;

@@ -6,20 +6,20 @@
 import { duration, esc } from "./format.js";
 import { kindStyle, modeStyle, severityStyle } from "./tripmap.js";
 
-const IDLE_PX = 84; // an idle span is drawn at most this wide, whatever its length
+const IDLE_PX = 100; // an idle span is drawn at most this wide, whatever its length
 const HEIGHT_PX = 96;
 
 /**
  * A piecewise-linear scale of trip seconds to pixels: recorded time linear, each idle span at
  * most IDLE_PX wide.
  * @param {number} startS @param {number} endS
- * @param {{start_s: number, end_s: number}[]} idle
+ * @param {{start_s: number, end_s: number, kind?: string}[]} idle
  * @param {number} widthPx
  */
 export function compressedScale(startS, endS, idle, widthPx) {
   const spans = idle
     .filter((s) => s.end_s > s.start_s)
-    .map((s) => ({ start_s: Math.max(startS, s.start_s), end_s: Math.min(endS, s.end_s) }))
+    .map((s) => ({ ...s, start_s: Math.max(startS, s.start_s), end_s: Math.min(endS, s.end_s) }))
     .filter((s) => s.end_s > s.start_s)
     .sort((a, b) => a.start_s - b.start_s);
   const idleS = spans.reduce((a, s) => a + (s.end_s - s.start_s), 0);
@@ -110,7 +110,7 @@ export class TripAxis {
       const s = modeStyle(leg.mode);
       const x0 = x(leg.start_s);
       const w = Math.max(1, x(leg.end_s) - x0);
-      const label = w > 54 ? s.label.split(" ")[0] : w > 14 ? s.label[0].toUpperCase() : "";
+      const label = w > 8 * s.short.length + 8 ? s.short : w > 14 ? s.letter : "";
       parts.push(`<g class="axis-leg" data-mode="${esc(leg.mode)}"><title>${esc(s.label)}: ${esc(duration(leg.end_s - leg.start_s))}</title>
         <rect x="${x0}" y="8" width="${w}" height="26" fill="${s.color}" opacity="0.85"/>
         ${s.dash ? `<line x1="${x0}" y1="31" x2="${x0 + w}" y2="31" stroke="#fff" stroke-width="3" stroke-dasharray="${s.dash}"/>` : ""}
@@ -120,9 +120,12 @@ export class TripAxis {
     spans.forEach((s, i) => {
       const x0 = x(s.start_s);
       const w = widths[i];
-      parts.push(`<g class="axis-idle"><title>idle ${esc(duration(s.end_s - s.start_s))} (the board slept; the box was still)</title>
-        <rect x="${x0}" y="4" width="${w}" height="52" fill="url(#idle-hatch)" stroke="#b9c0cc"/>
-        ${w > 40 ? `<text x="${x0 + w / 2}" y="50" text-anchor="middle" font-size="10" fill="#5d6677">idle ${esc(duration(s.end_s - s.start_s))}</text>` : ""}</g>`);
+      const off = s.kind === "off";
+      const text = `${off ? "off" : "idle"} ${duration(s.end_s - s.start_s)}`;
+      const why = off ? "the board had restarted: nothing is known of this time" : "the board slept; the box was still";
+      parts.push(`<g class="axis-idle" data-kind="${off ? "off" : "idle"}"><title>${esc(text)} (${why})</title>
+        <rect x="${x0}" y="4" width="${w}" height="52" fill="url(#idle-hatch)" stroke="${off ? "#c62828" : "#b9c0cc"}"/>
+        ${w > 5.6 * text.length + 4 ? `<text x="${x0 + w / 2}" y="50" text-anchor="middle" font-size="10" fill="#5d6677">${esc(text)}</text>` : ""}</g>`);
     });
     // Events (y 38-56): a lettered mark coloured by severity; the selected one gets a cursor line.
     for (const ev of d.events) {

@@ -63,7 +63,8 @@ def test_the_map_draws_the_basemap_and_every_leg_offline(site, make_page, output
     # the basemap: Natural Earth land polygons on the canvas, borders and coastlines
     drawn = page.evaluate(
         """() => { const b = window.mrec.trip.map.basemap;
-             return {land: b.land.getLayers().length, borders: b.borders.getLayers().length, places: b.places.length}; }"""
+             const parts = (g) => g.getLayers().reduce((n, l) => n + l.getLatLngs().length, 0);
+             return {land: parts(b.land), borders: parts(b.borders), places: b.places.length}; }"""
     )
     assert drawn["land"] > 100 and drawn["borders"] > 0 and drawn["places"] > 1000, drawn
     # the canvas holds land (not only the water background) where the trip is
@@ -93,12 +94,18 @@ def test_the_map_draws_the_basemap_and_every_leg_offline(site, make_page, output
         m = page.locator(f'.trip-map .ev-mark[data-event="{e["id"]}"]')
         assert m.inner_text() == {"shock": "S", "drop": "D", "tilt": "T"}[e["kind"]]
         assert f"sev-{e['severity']}" in m.get_attribute("class")
-    assert page.locator(".trip-map .stop-mark").count() == len([s for s in trip["stops"] if s["place"]])
+    assert page.locator(".trip-map .map-stop").count() == len([s for s in trip["stops"] if s["place"]])
 
     # the time axis: one mark per event, the idle spans compressed and labelled
     assert page.locator("[data-testid=trip-axis] .axis-event").count() == len(trip["events"])
-    idle_labels = page.locator("[data-testid=trip-axis] .axis-idle text").all_inner_texts()
-    assert idle_labels and all(t.startswith("idle ") for t in idle_labels)
+    idle = page.locator("[data-testid=trip-axis] .axis-idle")
+    assert idle.count() == len([s for s in trip["idle"] if s["end_s"] > s["start_s"]]) > 0
+    for i in range(idle.count()):
+        span = idle.nth(i)
+        kind = span.get_attribute("data-kind")
+        assert span.locator("title").text_content().startswith(f"{kind} ")
+        for label in span.locator("text").all_text_contents():  # where it fits
+            assert label.startswith(f"{kind} ")
     assert page.locator("[data-testid=verdict]").inner_text().startswith(trip["verdict"])
 
     assert rp.outside_requests() == [], rp.outside_requests()
@@ -115,11 +122,11 @@ def test_the_event_table_matches_the_api_and_sorts_and_filters(site, make_page):
     for i in range(rows.count()):
         row = rows.nth(i)
         e = by_id[int(row.get_attribute("data-event"))]
-        assert row.locator("td.figure").inner_text() == e["label"]
+        assert row.locator(".figure").inner_text() == e["label"]
         if e["quality"] == "indicative":
-            assert "indicative (5 Hz)" in row.locator("td.quality").inner_text()
+            assert "indicative (5 Hz)" in row.locator(".quality").inner_text()
         if e["quality"] == "saturated":
-            assert "saturated" in row.locator("td.quality").inner_text()
+            assert "saturated" in row.locator(".quality").inner_text()
             assert "≥" in row.locator("td.details").inner_text()
     # default order: time
     ids = [int(x) for x in rows.evaluate_all("els => els.map(e => e.dataset.event)")]
@@ -153,7 +160,7 @@ def test_a_row_selects_the_event_and_links_to_the_recording_at_that_time(site, m
     rp = make_page(1280, 900)
     page = open_trip(rp, site)
     row = page.locator(f'#events-table tr[data-event="{e["id"]}"]')
-    row.locator("td.figure").click()
+    row.locator(".figure").click()
     assert "selected" in row.get_attribute("class")
     assert page.locator(f'.trip-map .map-event.selected .ev-mark[data-event="{e["id"]}"]').count() == 1
     assert page.locator(f'[data-testid=trip-axis] .axis-event.selected[data-event="{e["id"]}"]').count() == 1
@@ -258,7 +265,7 @@ def test_no_tile_is_fetched_unless_configured(site, make_page):
 
 
 def test_the_time_scale_compresses_idle_spans(site, make_page):
-    """Recorded time linear, each idle span at most 84 px, the whole trip filling the width."""
+    """Recorded time linear, each idle span at most 100 px, the whole trip filling the width."""
     rp = make_page(1280, 900)
     page = open_trip(rp, site)
     out = page.evaluate(
@@ -268,6 +275,16 @@ def test_the_time_scale_compresses_idle_spans(site, make_page):
     )
     xs, widths = out["xs"], out["widths"]
     assert xs == sorted(xs) and xs[0] == 0 and abs(xs[-1] - 1000) < 1e-6
-    assert widths == [84]
+    assert widths == [100]
     assert abs((xs[2] - xs[0]) - (xs[5] - xs[3])) < 1e-6  # 300 s either side: the same width
     assert abs(xs[1] - xs[2] / 2) < 1e-6
+    # drawn: the long idle span is labelled with its length
+    label = page.evaluate(
+        """async () => { const { TripAxis } = await import('/js/triptime.js');
+             const div = document.createElement('div'); div.style.width = '1000px'; document.body.append(div);
+             const axis = new TripAxis(div);
+             axis.set({start_s: 0, end_s: 4 * 3600 + 1320, start_utc_ms: null, segments: [],
+                       idle: [{start_s: 300, end_s: 300 + 4 * 3600 + 720, kind: 'idle'}], legs: [], events: []});
+             const text = div.querySelector('.axis-idle text').textContent; axis.dispose(); div.remove(); return text; }"""
+    )
+    assert label == "idle 4 h 12 min"
