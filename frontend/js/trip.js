@@ -144,8 +144,12 @@ export async function mount(el, { match, params }) {
         <div class="trip-map" data-testid="trip-map"></div>${tileSettingHtml()}</section>
       <section class="panel"><div class="panel-head"><h2>Stops</h2><span class="muted">a minute or more at rest</span></div>${
           trip.stops.length
-            ? `<div class="table-scroll"><table class="data" id="stops-table"><thead><tr><th>Start (UTC)</th><th class="num">Duration</th><th>Place</th></tr></thead><tbody>${trip.stops
-                .map((s) => `<tr><td>${esc(utc(s.start_utc_ms))}</td><td class="num">${esc(duration(s.duration_s))}</td><td>${esc(s.place?.name ?? (s.place ? `${num(s.place.lat_deg, 4)}, ${num(s.place.lon_deg, 4)}` : "–"))}</td></tr>`)
+            ? `<div class="table-scroll"><table class="data" id="stops-table"><thead><tr><th>Start (UTC)</th><th class="num">Duration</th><th>Place</th><th class="num" title="GPS fixes inside the stop: their count and RMS distance from their mean">Fixes (spread)</th></tr></thead><tbody>${trip.stops
+                .map(
+                  (s) => `<tr><td>${esc(utc(s.start_utc_ms))}</td><td class="num">${esc(duration(s.duration_s))}</td>
+                    <td>${esc(s.place?.name ?? (s.place ? `${num(s.place.lat_deg, 4)}, ${num(s.place.lon_deg, 4)}` : "–"))}</td>
+                    <td class="num">${s.n_fixes ? `${s.n_fixes} (± ${num(s.spread_m, 0)} m)` : `<span class="muted" title="the stop was spent idle: its place is from the fixes either side">none, idle</span>`}</td></tr>`,
+                )
                 .join("")}</tbody></table></div>`
             : `<p class="muted">No stops of a minute or more.</p>`
         }</section>
