@@ -1,12 +1,12 @@
 """How fast a long trip's page opens, and what it costs while nobody touches it.
 
-The simulator's storage box stretched to about 4.5 h (the flash's capacity at 5 Hz) is uploaded
+The simulator's storage box at full length (about 4.4 h; the flash holds 4.5 h at 5 Hz) is uploaded
 to a real server and fused and detected by a real `mrec worker`; then: the trip query
 (`GET /api/dumps/{id}/trip`) and its size, the page's time in Chromium from navigation to the
 map (basemap and legs), the time axis and the event table drawn, and the animation frames the
 page asks for in 5 s of idling (Leaflet draws on change only: it should ask for none).
 
-    .venv/bin/python benchmarks/trip_page.py [--scale 0.38]
+    .venv/bin/python benchmarks/trip_page.py [--scale 1.0]
 """
 
 from __future__ import annotations
@@ -31,13 +31,15 @@ from server_testkit import ServerThread, WorkerProcess  # noqa: E402
 
 from backend.settings import load_settings  # noqa: E402
 
-DRAWN = """() => { const t = window.mrec && window.mrec.trip; return !!(t && t.map.basemap
+# usable: the legs on the map, the time axis and the event table are there (the basemap loads beside)
+USABLE = """() => { const t = window.mrec && window.mrec.trip; return !!(t
   && document.querySelectorAll('.trip-map path.trip-leg').length
   && document.querySelector('[data-testid=trip-axis] svg')
   && document.querySelectorAll('#events-table tbody tr').length === t.data.events.length); }"""
+BASEMAP = "() => !!(window.mrec && window.mrec.trip && window.mrec.trip.map.basemap)"
 
-COUNT_FRAMES = """() => { window.__frames = 0; const raf = window.requestAnimationFrame.bind(window);
-  window.requestAnimationFrame = (cb) => { window.__frames++; return raf(cb); }; }"""
+COUNT_FRAMES = """(() => { window.__frames = 0; const raf = window.requestAnimationFrame.bind(window);
+  window.requestAnimationFrame = (cb) => { window.__frames++; return raf(cb); }; })();"""
 
 
 def chromium_flags() -> tuple[str, list[str]]:
@@ -50,13 +52,21 @@ def chromium_flags() -> tuple[str, list[str]]:
     return suite.CHROMIUM, suite.CHROMIUM_ARGS
 
 
+def task_s(cdp) -> float:
+    """The page's main-thread task time so far (Chrome's Performance.getMetrics TaskDuration, s)."""
+    metrics = {m["name"]: m["value"] for m in cdp.send("Performance.getMetrics")["metrics"]}
+    return metrics["TaskDuration"]
+
+
 def main() -> None:
     from playwright.sync_api import sync_playwright
 
     from simulator import simulate
 
     ap = argparse.ArgumentParser()
-    ap.add_argument("--scale", type=float, default=0.38, help="the storage box's duration scale (0.38: about 4.5 h)")
+    ap.add_argument(
+        "--scale", type=float, default=1.0, help="the storage box's duration scale (1: its full trip, about 4.4 h)"
+    )
     args = ap.parse_args()
     out: dict[str, object] = {"scenario": "storage-box", "duration_scale": args.scale}
     image = simulate("storage-box", seed=1, duration_scale=args.scale).image()
@@ -94,26 +104,37 @@ def main() -> None:
                 chromium, flags = chromium_flags()
                 with sync_playwright() as pw:
                     browser = pw.chromium.launch(executable_path=chromium, headless=True, args=flags)
-                    loads, frames = [], []
+                    loads, basemaps, frames, cpu, basemap_cpu = [], [], [], [], []
                     for _ in range(3):
                         page = browser.new_page(viewport={"width": 1280, "height": 900})
                         page.add_init_script(COUNT_FRAMES)
+                        cdp = page.context.new_cdp_session(page)
+                        cdp.send("Performance.enable")
                         t0 = time.perf_counter()
                         page.goto(f"{srv.url}/#/dumps/{dump_id}/trip")
-                        page.wait_for_function(DRAWN, timeout=120_000)
+                        page.wait_for_function(USABLE, timeout=120_000)
                         loads.append(time.perf_counter() - t0)
+                        cpu.append(task_s(cdp))
+                        page.wait_for_function(BASEMAP, timeout=120_000)
+                        basemaps.append(time.perf_counter() - t0)
+                        basemap_cpu.append(task_s(cdp))
                         page.wait_for_timeout(2000)  # let Leaflet's fit and the tooltips settle
                         before = page.evaluate("window.__frames")
                         page.wait_for_timeout(5000)
                         frames.append(page.evaluate("window.__frames") - before)
                         page.close()
                     browser.close()
-                out["page_to_drawn_ms_median"] = round(statistics.median(loads) * 1000, 1)
-                out["page_to_drawn_ms_all"] = [round(x * 1000) for x in loads]
+                out["page_to_usable_ms_median"] = round(statistics.median(loads) * 1000, 1)
+                out["page_to_usable_ms_all"] = [round(x * 1000) for x in loads]
+                out["page_to_basemap_drawn_ms_median"] = round(statistics.median(basemaps) * 1000, 1)
+                # the renderer's main-thread time (CPU, not wall clock: the wall clock on a shared,
+                # loaded machine is mostly waiting for a core)
+                out["main_thread_ms_to_usable_median"] = round(statistics.median(cpu) * 1000, 1)
+                out["main_thread_ms_to_basemap_median"] = round(statistics.median(basemap_cpu) * 1000, 1)
                 out["idle_animation_frames_in_5_s"] = frames
         finally:
             worker.stop()
-    print(json.dumps(out, indent=2))
+            print(json.dumps(out, indent=2))  # what was measured, also when a step failed
 
 
 if __name__ == "__main__":

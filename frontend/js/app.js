@@ -11,7 +11,6 @@ import { UploadManager } from "./upload.js";
 import * as fleet from "./fleet.js";
 import * as recording from "./recording.js";
 import * as live from "./live.js";
-import * as trip from "./trip.js";
 import { esc } from "./format.js";
 import { parseHash } from "./url.js";
 import { store } from "./store.js";
@@ -40,7 +39,8 @@ export function registerRoute(pattern, mount, nav, title) {
 
 registerRoute(/^\/$/, fleet.mount, "fleet", "mrec");
 registerRoute(/^\/recordings\/(\d+)$/, recording.mount, "fleet", "mrec · recording");
-registerRoute(/^\/dumps\/(\d+)\/trip$/, trip.mount, "fleet", "mrec · trip");
+// The trip page brings the map library and its basemap: loaded when first shown, not by every page.
+registerRoute(/^\/dumps\/(\d+)\/trip$/, (el, r) => import("./trip.js").then((m) => m.mount(el, r)), "fleet", "mrec · trip");
 registerRoute(/^\/live$/, live.mount, "live", "mrec · live");
 
 const picker = /** @type {HTMLInputElement} */ (document.getElementById("file-picker"));

@@ -7,7 +7,7 @@ import { api } from "./api.js";
 import { boardLabel } from "./fleet.js";
 import { duration, esc, num, plural, utc } from "./format.js";
 import { replaceParams } from "./url.js";
-import { TripMap, modeStyle, tileSetting, saveTileSetting, kindStyle } from "./tripmap.js";
+import { TripMap, modeStyle, tileSetting, saveTileSetting, kindStyle, loadBasemap } from "./tripmap.js";
 import { TripAxis } from "./triptime.js";
 import { EventTable, placeText } from "./eventtable.js";
 
@@ -109,6 +109,7 @@ function tileSettingHtml() {
 export async function mount(el, { match, params }) {
   const id = Number(match[1]);
   el.innerHTML = `<p class="muted">Loading the trip of dump ${id}…</p>`;
+  loadBasemap().catch(() => {}); // beside the trip's query; the map draws it when both are there
   /** @type {Trip} */
   let trip;
   /** @type {import("./contract.js").Board[]} */

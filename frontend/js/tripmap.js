@@ -8,7 +8,6 @@
 // and people can find them in the DOM.
 
 import * as L from "../vendor/leaflet/leaflet-src.esm.js";
-import { feature, mesh } from "../vendor/topojson-client/index.js";
 import { esc } from "./format.js";
 
 /** Leg modes (transport.motion.MODES): colour, SVG dash pattern and the label in the legend. */
@@ -67,13 +66,19 @@ export function saveTileSetting(value) {
 /** @type {Promise<{land: any, coast: any, borders: any, places: any[]}> | null} */
 let basemapOnce = null;
 
-/** The vendored basemap, fetched once per page from this server. */
+/** The vendored basemap, fetched once per page from this server (start it early: it is 1.2 MB). */
 export function loadBasemap() {
   if (!basemapOnce) {
+    const json = (url) =>
+      fetch(url).then((r) => {
+        if (!r.ok) throw new Error(`${url}: ${r.status} ${r.statusText}`);
+        return r.json();
+      });
     basemapOnce = Promise.all([
-      fetch("vendor/basemap/countries-50m.json").then((r) => r.json()),
-      fetch("vendor/basemap/places.json").then((r) => r.json()),
-    ]).then(([topo, places]) => ({
+      json("vendor/basemap/countries-50m.json"),
+      json("vendor/basemap/places.json"),
+      import("../vendor/topojson-client/index.js"),
+    ]).then(([topo, places, { feature, mesh }]) => ({
       land: feature(topo, topo.objects.land),
       coast: mesh(topo, topo.objects.land),
       borders: mesh(topo, topo.objects.countries, (a, b) => a !== b),
