@@ -37,6 +37,9 @@ USABLE = """() => { const t = window.mrec && window.mrec.trip; return !!(t
   && document.querySelector('[data-testid=trip-axis] svg')
   && document.querySelectorAll('#events-table tbody tr').length === t.data.events.length); }"""
 BASEMAP = "() => !!(window.mrec && window.mrec.trip && window.mrec.trip.map.basemap)"
+# the page's own marks, ms since navigation: trip drawn, basemap drawn (js/trip.js, js/tripmap.js)
+MARKS = """() => Object.fromEntries(['mrec:trip-drawn', 'mrec:trip-basemap-drawn'].map(
+  (n) => [n, Math.round(performance.getEntriesByName(n)[0]?.startTime ?? -1)]))"""
 
 COUNT_FRAMES = """(() => { window.__frames = 0; const raf = window.requestAnimationFrame.bind(window);
   window.requestAnimationFrame = (cb) => { window.__frames++; return raf(cb); }; })();"""
@@ -104,7 +107,7 @@ def main() -> None:
                 chromium, flags = chromium_flags()
                 with sync_playwright() as pw:
                     browser = pw.chromium.launch(executable_path=chromium, headless=True, args=flags)
-                    loads, basemaps, frames, cpu, basemap_cpu = [], [], [], [], []
+                    loads, basemaps, frames, cpu, basemap_cpu, marks = [], [], [], [], [], []
                     for _ in range(3):
                         page = browser.new_page(viewport={"width": 1280, "height": 900})
                         page.add_init_script(COUNT_FRAMES)
@@ -118,6 +121,7 @@ def main() -> None:
                         page.wait_for_function(BASEMAP, timeout=120_000)
                         basemaps.append(time.perf_counter() - t0)
                         basemap_cpu.append(task_s(cdp))
+                        marks.append(page.evaluate(MARKS))
                         page.wait_for_timeout(2000)  # let Leaflet's fit and the tooltips settle
                         before = page.evaluate("window.__frames")
                         page.wait_for_timeout(5000)
@@ -129,6 +133,7 @@ def main() -> None:
                 out["page_to_basemap_drawn_ms_median"] = round(statistics.median(basemaps) * 1000, 1)
                 # the renderer's main-thread time (CPU, not wall clock: the wall clock on a shared,
                 # loaded machine is mostly waiting for a core)
+                out["page_marks_ms"] = marks
                 out["main_thread_ms_to_usable_median"] = round(statistics.median(cpu) * 1000, 1)
                 out["main_thread_ms_to_basemap_median"] = round(statistics.median(basemap_cpu) * 1000, 1)
                 out["idle_animation_frames_in_5_s"] = frames

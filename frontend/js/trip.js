@@ -205,6 +205,7 @@ export async function mount(el, { match, params }) {
     events: trip.events.map((e) => ({ id: e.id, kind: e.kind, severity: e.severity, t_s: e.t_s, title: eventTitle(e) })),
   });
   table.setEvents(trip.events);
+  performance.mark("mrec:trip-drawn"); // the page is usable; benchmarks/trip_page.py reads it
 
   function apply(p) {
     table.setParams({ kind: p.get("kind") || "", severity: p.get("severity") || "", sort: p.get("sort") || "t", dir: p.get("dir") || "asc" });

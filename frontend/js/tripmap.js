@@ -63,7 +63,7 @@ export function saveTileSetting(value) {
   else localStorage.removeItem(TILE_SETTING_KEY);
 }
 
-/** @type {Promise<{land: any, coast: any, borders: any, places: any[]}> | null} */
+/** @type {Promise<{land: any, borders: any, places: any[]}> | null} */
 let basemapOnce = null;
 
 /** The vendored basemap, fetched once per page from this server (start it early: it is 1.2 MB). */
@@ -80,7 +80,6 @@ export function loadBasemap() {
       import("../vendor/topojson-client/index.js"),
     ]).then(([topo, places, { feature, mesh }]) => ({
       land: feature(topo, topo.objects.land),
-      coast: mesh(topo, topo.objects.land),
       borders: mesh(topo, topo.objects.countries, (a, b) => a !== b),
       places,
     }));
@@ -124,8 +123,8 @@ export class TripMap {
     const data = await loadBasemap();
     const common = { renderer: this.baseRenderer, interactive: false };
     this.basemap = {
-      land: L.geoJSON(data.land, { ...common, style: { stroke: false, fill: true, fillColor: LAND, fillOpacity: 1 } }).addTo(this.map),
-      coast: L.geoJSON(data.coast, { ...common, style: { color: COAST, weight: 1, fill: false } }).addTo(this.map),
+      // the land's outline is the coastline: one layer, not a second copy of its 60,000 points
+      land: L.geoJSON(data.land, { ...common, style: { color: COAST, weight: 1, fill: true, fillColor: LAND, fillOpacity: 1 } }).addTo(this.map),
       borders: L.geoJSON(data.borders, { ...common, style: { color: BORDER, weight: 0.8, dashArray: "4 3", fill: false } }).addTo(this.map),
       places: data.places,
     };
@@ -135,6 +134,7 @@ export class TripMap {
     if (tiles) this.tiles = L.tileLayer(tiles.url, { attribution: esc(tiles.attribution), maxZoom: 19 }).addTo(this.map);
     this.overlay.bringToFront?.();
     this.drawPlaces();
+    performance.mark("mrec:trip-basemap-drawn"); // benchmarks/trip_page.py reads it
   }
 
   /** Label the largest places in view that do not overlap (about one per 150 x 24 px). */
