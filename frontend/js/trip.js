@@ -109,6 +109,7 @@ function tileSettingHtml() {
 export async function mount(el, { match, params }) {
   const id = Number(match[1]);
   el.innerHTML = `<p class="muted">Loading the trip of dump ${id}…</p>`;
+  performance.mark("mrec:trip-mount");
   loadBasemap().catch(() => {}); // beside the trip's query; the map draws it when both are there
   /** @type {Trip} */
   let trip;
@@ -121,6 +122,7 @@ export async function mount(el, { match, params }) {
       <div class="actions"><a href="#/">Back to the fleet overview</a></div></div>`;
     return { dispose() {} };
   }
+  performance.mark("mrec:trip-data");
   const board = boards.find((b) => b.serial === trip.board_serial) || { serial: trip.board_serial, name: null };
   const start_s = Math.min(0, ...trip.segments.map((s) => s.start_s));
   const end_s = Math.max(start_s + trip.duration_s, ...trip.segments.map((s) => s.end_s));
