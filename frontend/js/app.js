@@ -42,6 +42,8 @@ export function registerRoute(pattern, mount, nav, title) {
 
 registerRoute(/^\/$/, fleet.mount, "fleet", "mrec");
 registerRoute(/^\/recordings\/(\d+)$/, recording.mount, "fleet", "mrec · recording");
+// The trip page brings the map library and its basemap: loaded when first shown, not by every page.
+registerRoute(/^\/dumps\/(\d+)\/trip$/, (el, r) => import("./trip.js").then((m) => m.mount(el, r)), "fleet", "mrec · trip");
 registerRoute(/^\/live$/, live.mount, "live", "mrec · live");
 registerRoute(/^\/boards\/(\d+)$/, board.mount, "fleet", "mrec · board");
 registerRoute(/^\/admin$/, admin.mount, "admin", "mrec · admin");

@@ -28,6 +28,8 @@ export {};
  * @typedef {Schemas["Share"]} Share
  * @typedef {Schemas["NewShare"]} NewShare
  * @typedef {Schemas["AuditEntry"]} AuditEntry
+ * @typedef {Schemas["Trip"]} Trip
+ * @typedef {Schemas["EventOut"]} TripEvent
  */
 
 /**
