@@ -229,6 +229,7 @@ export const api = {
   eventExportPaths: (id) => ({
     csv: pathOf("/api/dumps/{dump_id}/events.csv", { dump_id: id }),
     geojson: pathOf("/api/dumps/{dump_id}/events.geojson", { dump_id: id }),
+    report: pathOf("/api/dumps/{dump_id}/report.pdf", { dump_id: id }),
   }),
 
   /** Mark an event reviewed (or not) with a note. @param {number} id @param {{reviewed: boolean, note: string}} review @returns {Promise<TripEvent>} */

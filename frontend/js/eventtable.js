@@ -6,7 +6,7 @@
 
 import { api } from "./api.js";
 import { duration, esc, num, utc } from "./format.js";
-import { KINDS, SEVERITIES, kindStyle, severityStyle } from "./tripmap.js";
+import { KINDS, SEVERITIES, kindStyle } from "./tripmap.js";
 
 /** @typedef {import("./contract.js").TripEvent} TripEvent */
 
@@ -182,13 +182,12 @@ export class EventTable {
   /** @param {TripEvent} e */
   rowHtml(e) {
     const k = kindStyle(e.kind);
-    const s = severityStyle(e.severity);
     const link = recordingLink(e);
     const verdict = e.verdict === "fail" ? "bad" : e.verdict === "pass" ? "ok" : "warn";
     return `<tr class="link" data-event="${e.id}" data-kind="${esc(e.kind)}" data-severity="${esc(e.severity)}">
       <td class="mono" title="trip time ${esc(duration(e.t_s))}">${esc(e.utc_ms != null ? utc(e.utc_ms) : `+${duration(e.t_s)} (clock not set)`)}</td>
-      <td><span class="ev-mark" style="--sev:${s.color}">${k.letter}</span> ${esc(k.label)}</td>
-      <td><span class="sev-dot" style="background:${s.color}"></span>${esc(e.severity)}</td>
+      <td><span class="ev-mark sev-${esc(e.severity)}">${k.letter}</span> ${esc(k.label)}</td>
+      <td><span class="sev-dot sev-${esc(e.severity)}"></span>${esc(e.severity)}</td>
       <td><span class="badge ${verdict}" title="${esc(e.assessment?.reason || "")}">${esc(e.verdict)}</span></td>
       <td><b class="figure">${esc(e.label)}</b><div class="quality muted">${qualityText(e)}</div></td>
       <td class="details">${figuresText(e)}</td>

@@ -136,7 +136,7 @@ export async function mount(el, { params }, app) {
         .sort((a, b) => badnessKey(b.event_counts) - badnessKey(a.event_counts)) // a box that had a bad trip comes first
         .map(
           (b) => `<tr class="link${b.trips_failed ? " flagged" : ""}" data-board="${b.serial}" title="Show this board's recordings">
-            <td><b>${esc(boardLabel(b))}</b>${b.trips_failed ? ` <span class="badge bad" title="trips whose verdict is fail for the ${esc(b.transport_profile)} profile">${b.trips_failed} failed ${b.trips_failed === 1 ? "trip" : "trips"}</span>` : ""}</td><td>${calibrationBadge(b)}</td>
+            <td><b>${esc(boardLabel(b))}</b> <a href="#/boards/${b.serial}" class="board-page" title="The board's page: name and notes, calibration history, roll back">board page</a>${b.trips_failed ? ` <span class="badge bad" title="trips whose verdict is fail for the ${esc(b.transport_profile)} profile">${b.trips_failed} failed ${b.trips_failed === 1 ? "trip" : "trips"}</span>` : ""}</td><td>${calibrationBadge(b)}</td>
             <td class="events" data-testid="board-events">${countsHtml(b.event_counts)}${b.events_unreviewed ? ` <span class="muted">· ${b.events_unreviewed} unreviewed</span>` : ""}</td>
             <td class="num">${esc(b.n_recordings ?? 0)}</td><td class="num">${esc(b.n_dumps ?? "–")}</td>
             <td>${b.last_dump_id != null ? `<span title="dump ${esc(b.last_dump_id)}">${esc(utc(b.last_dump_at))}</span>` : "–"}</td><td>${esc(utc(b.last_recorded_utc))}</td>
@@ -144,7 +144,8 @@ export async function mount(el, { params }, app) {
         )
         .join("")}</tbody></table></div>`;
     body.querySelectorAll("tr[data-board]").forEach((tr) =>
-      tr.addEventListener("click", () => {
+      tr.addEventListener("click", (e) => {
+        if (/** @type {HTMLElement} */ (e.target).closest("a")) return; // its own link (the board page)
         state.board = tr.dataset.board;
         boardSel.value = state.board;
         saveParams();

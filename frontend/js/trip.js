@@ -139,7 +139,7 @@ export async function mount(el, { match, params }) {
           <span><b>${esc(plural(trip.segments.length, "segment"))}</b>, ${esc(plural(trip.legs.length, "leg"))}, ${esc(plural(trip.stops.length, "stop"))}, ${esc(plural(trip.events.length, "event"))}</span>
         </div>${verdictHtml(trip)}</div>
       <span class="spacer"></span>
-      <div class="exports muted">Events: <a href="${exports.csv}" download>CSV</a> · <a href="${exports.geojson}" download>GeoJSON</a></div>
+      <div class="exports muted"><a href="${exports.report}" download data-testid="trip-report"><b>Report (PDF)</b></a> · Events: <a href="${exports.csv}" download>CSV</a> · <a href="${exports.geojson}" download>GeoJSON</a></div>
     </div>
     <section class="panel trip-axis-panel"><div class="panel-head"><h2>Time axis</h2><span class="muted">the whole trip; idle spans compressed</span></div><div class="trip-axis" data-testid="trip-axis"></div></section>
     <div class="trip-grid">

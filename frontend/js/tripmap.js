@@ -181,10 +181,10 @@ export class TripMap {
       return `<div class="row" data-mode="${esc(m)}"><svg width="34" height="10" aria-hidden="true"><line x1="1" y1="5" x2="33" y2="5" stroke="${s.color}" stroke-width="4" stroke-dasharray="${s.dash}"/></svg>${esc(s.label)}</div>`;
     };
     const marks = Object.entries(KINDS)
-      .map(([k, s]) => `<span class="ev-mark" style="--sev:#555">${s.letter}</span> ${s.label}`)
+      .map(([k, s]) => `<span class="ev-mark sev-none">${s.letter}</span> ${s.label}`)
       .join(" ");
     const sev = Object.entries(SEVERITIES)
-      .map(([, s]) => `<span class="sev-dot" style="background:${s.color}"></span>${esc(s.label.split(" ")[0])}`)
+      .map(([name, s]) => `<span class="sev-dot sev-${esc(name)}"></span>${esc(s.label.split(" ")[0])}`)
       .join(" ");
     this.legendEl.innerHTML = `${modes.map(line).join("")}<div class="row"><span class="stop-mark">P</span> stop</div>
       <div class="row">${marks}</div><div class="row">${sev}</div>`;
@@ -230,7 +230,7 @@ export class TripMap {
         riseOnHover: true,
         icon: L.divIcon({
           className: "map-event",
-          html: `<span class="ev-mark sev-${esc(ev.severity)}" data-event="${ev.id}" style="--sev:${severityStyle(ev.severity).color}">${k.letter}</span>`,
+          html: `<span class="ev-mark sev-${esc(ev.severity)}" data-event="${ev.id}">${k.letter}</span>`,
           iconSize: [20, 20],
           iconAnchor: [10 + ((n - 1) / 2 - i) * 22, 10],
         }),

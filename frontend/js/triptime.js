@@ -132,7 +132,7 @@ export class TripAxis {
       const cx = x(ev.t_s);
       const sel = ev.id === this.selected;
       if (sel) parts.push(`<line class="axis-cursor" x1="${cx}" y1="2" x2="${cx}" y2="${HEIGHT_PX - 24}" stroke="#d33a2c" stroke-width="2"/>`);
-      parts.push(`<g class="axis-event${sel ? " selected" : ""}" data-event="${ev.id}" style="cursor:pointer"><title>${esc(ev.title)}</title>
+      parts.push(`<g class="axis-event${sel ? " selected" : ""}" data-event="${ev.id}"><title>${esc(ev.title)}</title>
         <circle cx="${cx}" cy="47" r="${sel ? 9 : 7.5}" fill="${severityStyle(ev.severity).color}" stroke="${sel ? "#1d2330" : "#fff"}" stroke-width="${sel ? 2 : 1}"/>
         <text x="${cx}" y="51" text-anchor="middle" font-size="10" font-weight="700" fill="#fff">${esc(kindStyle(ev.kind).letter)}</text></g>`);
     }

@@ -257,7 +257,7 @@ export function reportHtml(r, recs, salvage) {
 /** The dump's trip page (all its segments on one map, the events). @param {number} dumpId @param {Recording[]} recs */
 function tripLink(dumpId, recs) {
   if (!recs.length) return "";
-  return `<div style="margin-top:.35rem"><a href="#/dumps/${dumpId}/trip" data-trip="${dumpId}"><b>Trip</b>: every segment on one map, legs, stops and events</a></div>`;
+  return `<div class="open-links"><a href="#/dumps/${dumpId}/trip" data-trip="${dumpId}"><b>Trip</b>: every segment on one map, legs, stops and events</a></div>`;
 }
 
 /** A link per recording that says which is which: trigger, start time and duration, in the

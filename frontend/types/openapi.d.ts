@@ -323,6 +323,67 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/boards/{serial}/calibration-history": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Calibration History
+         * @description Every calibration version of the board, oldest first, and whether a new one is due.
+         */
+        get: operations["calibration_history_api_boards__serial__calibration_history_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/boards/{serial}/calibrations/compare": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Compare Calibrations
+         * @description What changed from version a to version b, per part.
+         */
+        get: operations["compare_calibrations_api_boards__serial__calibrations_compare_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/boards/{serial}/calibrations/{version}/roll-back": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /**
+         * Roll Back
+         * @description Make an earlier version current again (installed as a new version that says so); the
+         *     board's dumps are reprocessed with it.
+         */
+        post: operations["roll_back_api_boards__serial__calibrations__version__roll_back_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/dumps": {
         parameters: {
             query?: never;
@@ -500,6 +561,211 @@ export interface paths {
          * @description The event bursts of the recording's segment.
          */
         get: operations["recording_bursts_api_recordings__recording_id__bursts_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/dumps/{dump_id}/trip": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Dump Trip
+         * @description The dump's trip: its segments in time order with the idle spans between them, the legs
+         *     and stops, every event with its figures and review, data issues, the profile's verdict, and
+         *     the whole trip's track for a map (each point with its leg). 409 while the dump is fused.
+         */
+        get: operations["dump_trip_api_dumps__dump_id__trip_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/recordings/{recording_id}/trip": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Recording Trip
+         * @description The trip the recording is part of: its dump's (the same answer as the dump's trip), or a
+         *     finished live session's own one-segment trip. 409 while the dump is fused or the session is live.
+         */
+        get: operations["recording_trip_api_recordings__recording_id__trip_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/profiles": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * List Profiles
+         * @description The named event profiles (limits and where they come from), the default first.
+         */
+        get: operations["list_profiles_api_profiles_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/dumps/{dump_id}/events": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Dump Events
+         * @description The dump's events in time order, graded for its board's profile.
+         */
+        get: operations["dump_events_api_dumps__dump_id__events_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/recordings/{recording_id}/events": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Recording Events
+         * @description The events that happened during the recording (a dump's segment or a live session).
+         */
+        get: operations["recording_events_api_recordings__recording_id__events_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/dumps/{dump_id}/events.csv": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Dump Events Csv
+         * @description The dump's events as CSV: one row each, units in the column names, UTC as exact integer
+         *     milliseconds, the review and its note included.
+         */
+        get: operations["dump_events_csv_api_dumps__dump_id__events_csv_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/dumps/{dump_id}/events.geojson": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Dump Events Geojson
+         * @description The dump's events as a GeoJSON FeatureCollection of points (null geometry where the
+         *     event has no position), with the CSV's columns as properties.
+         */
+        get: operations["dump_events_geojson_api_dumps__dump_id__events_geojson_get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/events/{event_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** Get Event */
+        get: operations["get_event_api_events__event_id__get"];
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/events/{event_id}/review": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        /**
+         * Review Event
+         * @description Mark the event reviewed (or not) and set its note; the reviewer and the time are stored.
+         *     The review stays with the event when its dump is reprocessed and the event is found again.
+         */
+        put: operations["review_event_api_events__event_id__review_put"];
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/dumps/{dump_id}/report.pdf": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /**
+         * Trip Report
+         * @description The trip's report: verdict against the profile, legs, map, events with their bursts and
+         *     reviews, the trip's charts, and the evidence that ties it to the raw dump (its SHA-256, the
+         *     calibration, the mrec version). 409 while the dump is still being fused.
+         */
+        get: operations["trip_report_api_dumps__dump_id__report_pdf_get"];
         put?: never;
         post?: never;
         delete?: never;
@@ -771,6 +1037,27 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/viewer/sessions/{token}/highlight": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        /**
+         * Highlight
+         * @description The struck face of the event being replayed, highlighted on the model (422 for a name
+         *     that is not a face of the box).
+         */
+        put: operations["highlight_api_viewer_sessions__token__highlight_put"];
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
     "/api/live/ports": {
         parameters: {
             query?: never;
@@ -868,6 +1155,24 @@ export interface paths {
 export type webhooks = Record<string, never>;
 export interface components {
     schemas: {
+        /**
+         * Assessment
+         * @description The event judged by the profile: what was compared, against which limit.
+         */
+        Assessment: {
+            /** Figure */
+            figure: number | null;
+            /** Limit */
+            limit: number | null;
+            /** Unit */
+            unit: string;
+            /** Verdict */
+            verdict: string;
+            /** Severity */
+            severity: string;
+            /** Reason */
+            reason: string;
+        };
         /** AuditEntry */
         AuditEntry: {
             /** Id */
@@ -915,6 +1220,26 @@ export interface components {
             last_dump_at: string | null;
             /** Last Recorded Utc */
             last_recorded_utc: string | null;
+            /**
+             * Transport Profile
+             * @description the event profile its trips are judged by (transport.profiles; default standard)
+             * @enum {string}
+             */
+            transport_profile: "fragile" | "standard" | "robust";
+            /**
+             * Transport Profile Set
+             * @description false: the default profile, none set on the board
+             */
+            transport_profile_set: boolean;
+            /** @description its trips' events by severity for its profile */
+            event_counts: components["schemas"]["EventCounts"];
+            /** Events Unreviewed */
+            events_unreviewed: number;
+            /**
+             * Trips Failed
+             * @description trips whose verdict is fail
+             */
+            trips_failed: number;
         };
         /** BoardIdentity */
         BoardIdentity: {
@@ -948,6 +1273,17 @@ export interface components {
             notes?: string | null;
             /** Measures Airspeed */
             measures_airspeed?: boolean | null;
+            /**
+             * Transport Profile
+             * @description the board's event profile; its stored trips are judged again (no detection)
+             */
+            transport_profile?: ("fragile" | "standard" | "robust") | null;
+            /**
+             * Clear Transport Profile
+             * @description true: back to the default profile
+             * @default false
+             */
+            clear_transport_profile: boolean;
         };
         /**
          * BurstInfo
@@ -1130,6 +1466,21 @@ export interface components {
             /** Reprocess Job Ids */
             reprocess_job_ids: number[];
         };
+        /** ComparisonOut */
+        ComparisonOut: {
+            /** Board Serial */
+            board_serial: number;
+            /** A */
+            a: number;
+            /** B */
+            b: number;
+            /** Parts */
+            parts: {
+                [key: string]: components["schemas"]["PartChange"];
+            };
+            fit_a: components["schemas"]["FitFigures"];
+            fit_b: components["schemas"]["FitFigures"];
+        };
         /** ConnectRequest */
         ConnectRequest: {
             /**
@@ -1160,6 +1511,26 @@ export interface components {
             /** Lost */
             lost: string[];
         };
+        /** DataIssueOut */
+        DataIssueOut: {
+            /**
+             * Kind
+             * @description gps_outage, recording_gap, segment_cut, head_lost, board_restart, ...
+             */
+            kind: string;
+            /** T S */
+            t_s: number;
+            /** End S */
+            end_s: number | null;
+            /** Duration S */
+            duration_s: number | null;
+            /** Utc Ms */
+            utc_ms: number | null;
+            /** Segment Index */
+            segment_index: number | null;
+            /** Detail */
+            detail: string;
+        };
         /** Dump */
         Dump: {
             /** Id */
@@ -1184,6 +1555,21 @@ export interface components {
             };
             /** Recording Ids */
             recording_ids: number[];
+            /**
+             * Trip Verdict
+             * @description pass, fail or undetermined for the board's profile; null: no trip yet
+             */
+            trip_verdict: string | null;
+            /** Trip Profile */
+            trip_profile: string | null;
+            /**
+             * Trip Error
+             * @description why the dump has no trip report (detection failed, no records)
+             */
+            trip_error: string | null;
+            event_counts: components["schemas"]["EventCounts"];
+            /** Events Unreviewed */
+            events_unreviewed: number;
         };
         /** ErrorBody */
         ErrorBody: {
@@ -1197,6 +1583,196 @@ export interface components {
         /** ErrorResponse */
         ErrorResponse: {
             error: components["schemas"]["ErrorBody"];
+        };
+        /**
+         * EventCounts
+         * @description A trip's (or a fleet's) events by severity for the board's event profile, and the
+         *     minutes beyond its temperature or pressure-altitude limits (excursions).
+         */
+        EventCounts: {
+            /** High */
+            high: number;
+            /** Medium */
+            medium: number;
+            /** Low */
+            low: number;
+            /** Excursions */
+            excursions: number;
+        };
+        /**
+         * EventOut
+         * @description One shock, drop or tilt with its figures (units in the names). Figures of another kind
+         *     are null. `indicative`: from the 5 Hz records, an estimate and never a measurement;
+         *     `saturated`: the accelerometer sat at its range, peaks and velocity changes are lower bounds.
+         */
+        EventOut: {
+            /** Id */
+            id: number;
+            /**
+             * Kind
+             * @enum {string}
+             */
+            kind: "shock" | "drop" | "tilt";
+            /**
+             * Severity
+             * @description for the profile: high (fails it), medium, low
+             * @enum {string}
+             */
+            severity: "high" | "medium" | "low";
+            /**
+             * Verdict
+             * @enum {string}
+             */
+            verdict: "pass" | "fail" | "undetermined";
+            assessment?: components["schemas"]["Assessment"] | null;
+            /** Dump Id */
+            dump_id: number | null;
+            /** Board Serial */
+            board_serial: number;
+            /**
+             * T S
+             * @description trip seconds (the trip clock starts at the dump's first record)
+             */
+            t_s: number;
+            /** Utc Ms */
+            utc_ms: number | null;
+            /** Utc */
+            utc: string | null;
+            /** Recording Id */
+            recording_id: number | null;
+            /**
+             * T Recording S
+             * @description seconds on the recording's own t_s axis
+             */
+            t_recording_s: number | null;
+            /** Segment Index */
+            segment_index: number | null;
+            /**
+             * Source
+             * @description records (5 Hz), burst or csv
+             */
+            source: string;
+            /** Rate Hz */
+            rate_hz: number | null;
+            /**
+             * Quality
+             * @enum {string}
+             */
+            quality: "measured" | "indicative" | "saturated";
+            /**
+             * Label
+             * @description the headline figure as a person should read it
+             */
+            label: string;
+            /** Indicative */
+            indicative: boolean;
+            /** Saturated */
+            saturated: boolean;
+            place: components["schemas"]["PlaceOut"] | null;
+            /**
+             * Struck Face
+             * @description the face struck (shock), or the impact face (drop)
+             */
+            struck_face: string | null;
+            /** Peak G */
+            peak_g?: number | null;
+            /** Peak Dynamic G */
+            peak_dynamic_g?: number | null;
+            /** Peak Axis G */
+            peak_axis_g?: (number | null)[] | null;
+            /** Duration Ms */
+            duration_ms?: number | null;
+            /** Delta V Mps */
+            delta_v_mps?: number | null;
+            /** Saturated Ms */
+            saturated_ms?: number | null;
+            /** T Peak S */
+            t_peak_s?: number | null;
+            /** T Impact S */
+            t_impact_s?: number | null;
+            /** Fall Time S */
+            fall_time_s?: number | null;
+            /** Height M */
+            height_m?: number | null;
+            /** Height From Fall M */
+            height_from_fall_m?: number | null;
+            /** Height From Dv M */
+            height_from_dv_m?: number | null;
+            /** Impact Delta V Mps */
+            impact_delta_v_mps?: number | null;
+            /** Impact Peak G */
+            impact_peak_g?: number | null;
+            before?: components["schemas"]["OrientationOut"] | null;
+            after?: components["schemas"]["OrientationOut"] | null;
+            /** End S */
+            end_s?: number | null;
+            /** Duration S */
+            duration_s?: number | null;
+            /** Max Tilt Deg */
+            max_tilt_deg?: number | null;
+            /** T Max S */
+            t_max_s?: number | null;
+            /** Side Up */
+            side_up?: string | null;
+            /** Upside Down */
+            upside_down?: boolean | null;
+            /** Tip Over */
+            tip_over?: boolean | null;
+            at_max?: components["schemas"]["OrientationOut"] | null;
+            /** Recorded Fraction */
+            recorded_fraction?: number | null;
+            review: components["schemas"]["Review"];
+        };
+        /** ExcursionOut */
+        ExcursionOut: {
+            /**
+             * Kind
+             * @description pressure_altitude or temperature
+             */
+            kind: string;
+            /** Start S */
+            start_s: number;
+            /** End S */
+            end_s: number;
+            /** Duration S */
+            duration_s: number;
+            /** Extreme */
+            extreme: number;
+            /** Limit */
+            limit: number;
+            /** Unit */
+            unit: string;
+        };
+        /**
+         * FitFigures
+         * @description The fit's figures as `mrec calibrate` recorded them (null: not fitted, or a file installed without them).
+         */
+        FitFigures: {
+            /**
+             * Acc Residual Max Deg
+             * @description largest face residual of the six-position fit, as an angle
+             */
+            acc_residual_max_deg: number | null;
+            /**
+             * Acc Face Error Max Deg
+             * @description largest leave-one-out face error
+             */
+            acc_face_error_max_deg: number | null;
+            /** Gyro Residual Max Deg */
+            gyro_residual_max_deg: number | null;
+            /** Gyro Bias Dps */
+            gyro_bias_dps: number[] | null;
+            /** Mag Residual Rms Ut */
+            mag_residual_rms_ut: number | null;
+            /**
+             * Temp C
+             * @description the board's temperature during the session
+             */
+            temp_c: number | null;
+            /** Verdict */
+            verdict: string | null;
+            /** Method */
+            method: string | null;
         };
         /** FlashStatus */
         FlashStatus: {
@@ -1276,8 +1852,6 @@ export interface components {
             ok: boolean;
             /** Schema Version */
             schema_version: number;
-            /** Data Dir */
-            data_dir: string;
             /** Max Upload Bytes */
             max_upload_bytes: number;
             /** Queued Jobs */
@@ -1307,6 +1881,44 @@ export interface components {
             warnings: string[];
             /** Serial Ports */
             serial_ports: string[];
+        };
+        /** Highlight */
+        Highlight: {
+            /**
+             * Face
+             * @description the face to show in red, as events name it ("bottom (-Z)"), its axis ("-Z") or word; null clears
+             */
+            face?: string | null;
+        };
+        /** HistoryOut */
+        HistoryOut: {
+            /** Board Serial */
+            board_serial: number;
+            status: components["schemas"]["StatusOut"];
+            /** Versions */
+            versions: components["schemas"]["VersionOut"][];
+        };
+        /**
+         * IdleSpanOut
+         * @description Time between segments: the box was still (idle) or the board had restarted (off).
+         */
+        IdleSpanOut: {
+            /** Start S */
+            start_s: number;
+            /** End S */
+            end_s: number;
+            /** Duration S */
+            duration_s: number;
+            /**
+             * Kind
+             * @enum {string}
+             */
+            kind: "idle" | "off";
+            /**
+             * Known Length
+             * @description false: no UTC and no tick ties the segments; the length is unknown
+             */
+            known_length: boolean;
         };
         /** Job */
         Job: {
@@ -1340,6 +1952,42 @@ export interface components {
             finished_at: string | null;
             /** Updated At */
             updated_at: string;
+        };
+        /** LegOut */
+        LegOut: {
+            /**
+             * Mode
+             * @description rest, handled, lifted, road, ship, air
+             */
+            mode: string;
+            /** Start S */
+            start_s: number;
+            /** End S */
+            end_s: number;
+            /** Duration S */
+            duration_s: number;
+            /** Start Utc Ms */
+            start_utc_ms: number | null;
+            /** End Utc Ms */
+            end_utc_ms: number | null;
+            /** Distance M */
+            distance_m: number | null;
+            /** Mean Speed Mps */
+            mean_speed_mps: number | null;
+            /** Max Speed Mps */
+            max_speed_mps: number | null;
+            /**
+             * Confidence
+             * @description 0..1: how clearly the features said this mode
+             */
+            confidence: number | null;
+            /**
+             * Recorded Fraction
+             * @description share of the leg the board recorded (the rest was idle)
+             */
+            recorded_fraction: number | null;
+            start_place: components["schemas"]["PlaceOut"] | null;
+            end_place: components["schemas"]["PlaceOut"] | null;
         };
         /** LinkStats */
         LinkStats: {
@@ -1507,6 +2155,61 @@ export interface components {
              */
             token: string;
         };
+        /** OrientationOut */
+        OrientationOut: {
+            /** Roll Deg */
+            roll_deg: number | null;
+            /** Pitch Deg */
+            pitch_deg: number | null;
+            /**
+             * Tilt Deg
+             * @description angle between the box's top and up
+             */
+            tilt_deg: number | null;
+            /** Side Up */
+            side_up: string;
+        };
+        /** PartChange */
+        PartChange: {
+            /** J Max Change */
+            J_max_change: number;
+            /** J Change */
+            J_change: number[][];
+            /** E Max Change */
+            E_max_change: number;
+            /** E Change */
+            E_change: number[];
+            /** E Unit */
+            E_unit: string;
+        };
+        /**
+         * PartOut
+         * @description One part's transfer x_calibrated = J x_nominal + E (eq. 1); null where not stored.
+         */
+        PartOut: {
+            /** J */
+            J: number[][] | null;
+            /** E */
+            E: number[] | null;
+        };
+        /** PlaceOut */
+        PlaceOut: {
+            /** Lat Deg */
+            lat_deg: number;
+            /** Lon Deg */
+            lon_deg: number;
+            /**
+             * Name
+             * @description nearest place of 1,000 or more inhabitants (offline gazetteer)
+             */
+            name?: string | null;
+            /** Admin */
+            admin?: string | null;
+            /** Country Code */
+            country_code?: string | null;
+            /** Distance Km */
+            distance_km?: number | null;
+        };
         /** PortInfo */
         PortInfo: {
             /**
@@ -1552,6 +2255,34 @@ export interface components {
             position_m: number[];
             /** Wxyz */
             wxyz: number[];
+        };
+        /** ProfileOut */
+        ProfileOut: {
+            /** Name */
+            name: string;
+            /** Description */
+            description: string;
+            /**
+             * Shock G
+             * @description peak dynamic acceleration |a - g| limit
+             */
+            shock_g: number;
+            /** Drop M */
+            drop_m: number;
+            /** Tilt Deg */
+            tilt_deg: number;
+            /** Upside Down Allowed */
+            upside_down_allowed: boolean;
+            /** Temp Min C */
+            temp_min_c: number;
+            /** Temp Max C */
+            temp_max_c: number;
+            /** Pressure Alt Max M */
+            pressure_alt_max_m: number;
+            /** Sources */
+            sources: {
+                [key: string]: string;
+            };
         };
         /** Recording */
         Recording: {
@@ -1623,6 +2354,42 @@ export interface components {
             code: string;
             /** Message */
             message: string;
+        };
+        /** Review */
+        Review: {
+            /** Reviewed */
+            reviewed: boolean;
+            /** Note */
+            note: string;
+            /**
+             * Reviewed By
+             * @description the actor's id
+             */
+            reviewed_by: string | null;
+            /** Reviewed At */
+            reviewed_at: string | null;
+        };
+        /**
+         * ReviewIn
+         * @description A reviewer's mark and note (at most 4000 characters; line breaks allowed).
+         */
+        ReviewIn: {
+            /** Reviewed */
+            reviewed: boolean;
+            /**
+             * Note
+             * @default
+             */
+            note: string;
+        };
+        /** RollBack */
+        RollBack: {
+            /**
+             * Reprocess
+             * @description reprocess the board's dumps with it (default)
+             * @default true
+             */
+            reprocess: boolean;
         };
         /** Series */
         Series: {
@@ -1742,6 +2509,55 @@ export interface components {
             /** Password */
             password: string;
         };
+        /** StatusOut */
+        StatusOut: {
+            /**
+             * State
+             * @description never: nominal datasheet values (uncalibrated); due: older than the interval
+             * @enum {string}
+             */
+            state: "never" | "due" | "ok";
+            /** Calibrated At */
+            calibrated_at: string | null;
+            /** Due At */
+            due_at: string | null;
+            /** Interval Days */
+            interval_days: number;
+        };
+        /** StopOut */
+        StopOut: {
+            /** Start S */
+            start_s: number;
+            /** End S */
+            end_s: number;
+            /** Duration S */
+            duration_s: number;
+            /** Start Utc Ms */
+            start_utc_ms: number | null;
+            /** End Utc Ms */
+            end_utc_ms: number | null;
+            /** @description the median fix inside the stop (or the fixes either side of an idle one), with the nearest place name */
+            place: components["schemas"]["PlaceOut"] | null;
+            /**
+             * N Fixes
+             * @description GPS fixes recorded inside the stop (0: it was spent idle)
+             */
+            n_fixes: number;
+            /**
+             * Mean Lat Deg
+             * @description the mean of those fixes
+             */
+            mean_lat_deg: number | null;
+            /** Mean Lon Deg */
+            mean_lon_deg: number | null;
+            /**
+             * Spread M
+             * @description RMS distance of the fixes from their mean, m
+             */
+            spread_m: number | null;
+            /** Recorded Fraction */
+            recorded_fraction: number | null;
+        };
         /** StreamRequest */
         StreamRequest: {
             /**
@@ -1789,6 +2605,116 @@ export interface components {
              */
             role: "viewer" | "operator" | "admin";
         };
+        /**
+         * TrackOut
+         * @description The whole trip's positions (all segments, downsampled), column-wise; `leg` indexes `legs`.
+         */
+        TrackOut: {
+            /** N */
+            n: number;
+            /** T S */
+            t_s: number[];
+            /** Lat Deg */
+            lat_deg: number[];
+            /** Lon Deg */
+            lon_deg: number[];
+            /** Alt M */
+            alt_m: (number | null)[];
+            /** Segment Index */
+            segment_index: number[];
+            /** Leg */
+            leg: (number | null)[];
+        };
+        /** Trip */
+        Trip: {
+            /**
+             * Dump Id
+             * @description the dump whose trip it is; null for a live recording's
+             */
+            dump_id: number | null;
+            /**
+             * Live Recording Id
+             * @description the live recording whose trip it is (its one segment)
+             */
+            live_recording_id: number | null;
+            /** Board Serial */
+            board_serial: number | null;
+            /** Start Utc Ms */
+            start_utc_ms: number | null;
+            /** Start Utc */
+            start_utc: string | null;
+            /**
+             * Duration S
+             * @description first record to last, idle spans included
+             */
+            duration_s: number;
+            /** Recorded S */
+            recorded_s: number;
+            /** Segments */
+            segments: components["schemas"]["TripSegmentOut"][];
+            /** Idle */
+            idle: components["schemas"]["IdleSpanOut"][];
+            /** Legs */
+            legs: components["schemas"]["LegOut"][];
+            /** Stops */
+            stops: components["schemas"]["StopOut"][];
+            /** Events */
+            events: components["schemas"]["EventOut"][];
+            /** Issues */
+            issues: components["schemas"]["DataIssueOut"][];
+            profile: components["schemas"]["ProfileOut"];
+            /**
+             * Verdict
+             * @enum {string}
+             */
+            verdict: "pass" | "fail" | "undetermined";
+            counts: components["schemas"]["EventCounts"];
+            /** Excursions */
+            excursions: components["schemas"]["ExcursionOut"][];
+            track: components["schemas"]["TrackOut"];
+            /** Detected At */
+            detected_at: string;
+            /**
+             * Detect Ms
+             * @description how long the detection took in the worker
+             */
+            detect_ms: number | null;
+        };
+        /** TripSegmentOut */
+        TripSegmentOut: {
+            /** Segment Index */
+            segment_index: number;
+            /** Recording Id */
+            recording_id: number | null;
+            /** Trigger */
+            trigger: string;
+            /** Rate Hz */
+            rate_hz: number;
+            /** Records */
+            records: number;
+            /** Bursts */
+            bursts: number;
+            /**
+             * Boot
+             * @description 0 for the first power-on, +1 per board restart
+             */
+            boot: number;
+            /**
+             * Start S
+             * @description trip seconds
+             */
+            start_s: number;
+            /** End S */
+            end_s: number;
+            /** Start Utc Ms */
+            start_utc_ms: number | null;
+            /** End Utc Ms */
+            end_utc_ms: number | null;
+            /** Start Utc */
+            start_utc: string | null;
+            /** End Utc */
+            end_utc: string | null;
+        };
         /** UploadResult */
         UploadResult: {
             /** Duplicate */
@@ -1799,6 +2725,24 @@ export interface components {
             salvage: {
                 [key: string]: unknown;
             };
+        };
+        /** VersionOut */
+        VersionOut: {
+            /** Id */
+            id: number;
+            /** Version */
+            version: number;
+            /** Created At */
+            created_at: string;
+            /** Note */
+            note: string;
+            /** Current */
+            current: boolean;
+            /** Parts */
+            parts: {
+                [key: string]: components["schemas"]["PartOut"];
+            };
+            fit: components["schemas"]["FitFigures"];
         };
         /** ViewerLink */
         ViewerLink: {
@@ -3824,6 +4768,217 @@ export interface operations {
             };
         };
     };
+    calibration_history_api_boards__serial__calibration_history_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                serial: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["HistoryOut"];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unauthorized */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    compare_calibrations_api_boards__serial__calibrations_compare_get: {
+        parameters: {
+            query: {
+                /** @description the earlier version */
+                a: number;
+                /** @description the later version */
+                b: number;
+            };
+            header?: never;
+            path: {
+                serial: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ComparisonOut"];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unauthorized */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    roll_back_api_boards__serial__calibrations__version__roll_back_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                serial: number;
+                version: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: {
+            content: {
+                "application/json": components["schemas"]["RollBack"] | null;
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["CalibrationPut"];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unauthorized */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
     list_dumps_api_dumps_get: {
         parameters: {
             query?: {
@@ -4607,6 +5762,757 @@ export interface operations {
             };
             /** @description Not Found */
             404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    dump_trip_api_dumps__dump_id__trip_get: {
+        parameters: {
+            query?: {
+                /** @description judge the events by this profile (default: the board's) */
+                profile?: ("fragile" | "standard" | "robust") | null;
+            };
+            header?: never;
+            path: {
+                dump_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Trip"];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unauthorized */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description the dump is still being fused, or failed: no trip */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    recording_trip_api_recordings__recording_id__trip_get: {
+        parameters: {
+            query?: {
+                /** @description judge the events by this profile (default: the board's) */
+                profile?: ("fragile" | "standard" | "robust") | null;
+            };
+            header?: never;
+            path: {
+                recording_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Trip"];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unauthorized */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description the dump is still being fused, or failed: no trip */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    list_profiles_api_profiles_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ProfileOut"][];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unauthorized */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    dump_events_api_dumps__dump_id__events_get: {
+        parameters: {
+            query?: {
+                /** @description only these kinds (repeat the parameter for several) */
+                kind?: ("shock" | "drop" | "tilt")[] | null;
+                /** @description only these severities, for the board's profile */
+                severity?: ("high" | "medium" | "low")[] | null;
+                /** @description only reviewed (true) or unreviewed (false) events */
+                reviewed?: boolean | null;
+            };
+            header?: never;
+            path: {
+                dump_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["EventOut"][];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unauthorized */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description the dump is still being fused, or failed: no trip */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    recording_events_api_recordings__recording_id__events_get: {
+        parameters: {
+            query?: {
+                /** @description only these kinds (repeat the parameter for several) */
+                kind?: ("shock" | "drop" | "tilt")[] | null;
+                /** @description only these severities, for the board's profile */
+                severity?: ("high" | "medium" | "low")[] | null;
+                /** @description only reviewed (true) or unreviewed (false) events */
+                reviewed?: boolean | null;
+            };
+            header?: never;
+            path: {
+                recording_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["EventOut"][];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unauthorized */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    dump_events_csv_api_dumps__dump_id__events_csv_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                dump_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "text/csv": unknown;
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unauthorized */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description the dump is still being fused, or failed: no trip */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    dump_events_geojson_api_dumps__dump_id__events_geojson_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                dump_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/geo+json": unknown;
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unauthorized */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description the dump is still being fused, or failed: no trip */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    get_event_api_events__event_id__get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                event_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["EventOut"];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unauthorized */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    review_event_api_events__event_id__review_put: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                event_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["ReviewIn"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["EventOut"];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unauthorized */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    trip_report_api_dumps__dump_id__report_pdf_get: {
+        parameters: {
+            query?: {
+                /** @description A4 or US Letter */
+                paper?: "a4" | "letter";
+                /** @description judge by this event profile (default: the board's) */
+                profile?: string | null;
+            };
+            header?: never;
+            path: {
+                dump_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description the report */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/pdf": string;
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unauthorized */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Conflict */
+            409: {
                 headers: {
                     [name: string]: unknown;
                 };
@@ -5550,6 +7456,77 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["Pose"];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unauthorized */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    highlight_api_viewer_sessions__token__highlight_put: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                token: string;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["Highlight"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Highlight"];
                 };
             };
             /** @description Bad Request */

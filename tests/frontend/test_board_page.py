@@ -30,8 +30,10 @@ def test_board_page_history_install_compare_roll_back(server, worker, make_page,
         assert wait_job(c, body["job"]["id"], worker)["state"] == "done"
         rp = make_page()
         page = rp.page
-        page.goto(f"{server.url}/#/boards/{serial}")
+        page.goto(f"{server.url}/#/")  # the fleet list links each board's page
+        page.click(f'#boards-table tr[data-board="{serial}"] a.board-page')
         page.wait_for_selector("[data-testid=calibration-status]")
+        assert page.url.endswith(f"#/boards/{serial}")
         assert "never calibrated" in page.inner_text("[data-testid=calibration-status]")
         assert "uncalibrated" in page.inner_text("#board-recordings-table")
 

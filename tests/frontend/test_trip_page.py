@@ -7,7 +7,6 @@ a reload, and the fleet page shows the event counts by severity."""
 
 from __future__ import annotations
 
-import httpx
 import pytest
 from frontend_testkit import upload, wait_job
 
@@ -34,7 +33,7 @@ def site(tmp_path_factory):
     try:
         with (
             ServerThread(load_settings(data_dir, lease_s=5.0)) as srv,
-            httpx.Client(base_url=srv.url, timeout=120) as c,
+            srv.client(timeout_s=120) as c,
         ):
             body = upload(c, storage_box_image(), "storage-box.bin")
             assert wait_job(c, body["job"]["id"], worker)["state"] == "done"
@@ -49,7 +48,7 @@ def site(tmp_path_factory):
 def open_trip(rp, site, query: str = ""):
     page = rp.page
     page.goto(f"{site['server'].url}/#/dumps/{site['dump_id']}/trip{query}")
-    page.wait_for_function("window.mrec && window.mrec.trip && window.mrec.trip.map.basemap")
+    page.wait_for_function("() => window.mrec && window.mrec.trip && window.mrec.trip.map.basemap")
     return page
 
 
@@ -199,7 +198,7 @@ def test_a_review_is_saved_and_shown_after_a_reload(site, make_page):
     assert stored["review"]["note"] == "checked the crate: corner dented, contents fine"
 
     page.reload()
-    page.wait_for_function("window.mrec && window.mrec.trip")
+    page.wait_for_function("() => window.mrec && window.mrec.trip")
     row = page.locator(f'#events-table tr[data-event="{e["id"]}"]')
     assert row.locator("input[name=reviewed]").is_checked()
     assert row.locator("input[name=note]").input_value() == "checked the crate: corner dented, contents fine"
@@ -239,7 +238,7 @@ def test_the_fleet_shows_each_board_and_dump_event_counts(site, make_page, outpu
     if dump["trip_verdict"] == "fail":
         assert "flagged" in row.get_attribute("class")
     row.locator("a", has_text=f"dump {site['dump_id']}").click()
-    page.wait_for_function("window.mrec && window.mrec.trip")
+    page.wait_for_function("() => window.mrec && window.mrec.trip")
     assert page.url.endswith(f"#/dumps/{site['dump_id']}/trip")
     assert rp.errors == []
 
@@ -254,12 +253,12 @@ def test_no_tile_is_fetched_unless_configured(site, make_page):
     page.locator(".tile-setting summary").click()
     page.locator("[name=tile-url]").fill(site["server"].url + "/tiles/{z}/{x}/{y}.png")
     page.locator("[name=tile-save]").click()
-    page.wait_for_function("window.mrec && window.mrec.trip && window.mrec.trip.map.tiles")
+    page.wait_for_function("() => window.mrec && window.mrec.trip && window.mrec.trip.map.tiles")
     page.wait_for_function("() => performance.getEntriesByType('resource').some(r => r.name.includes('/tiles/'))")
     assert "your tile source" in page.locator(".tile-setting summary").inner_text()
     page.locator(".tile-setting summary").click()
     page.locator("[name=tile-clear]").click()
-    page.wait_for_function("window.mrec && window.mrec.trip && window.mrec.trip.map.basemap")
+    page.wait_for_function("() => window.mrec && window.mrec.trip && window.mrec.trip.map.basemap")
     assert page.evaluate("window.mrec.trip.map.tiles") is None
     assert rp.outside_requests() == []
 
@@ -288,3 +287,17 @@ def test_the_time_scale_compresses_idle_spans(site, make_page):
              const text = div.querySelector('.axis-idle text').textContent; axis.dispose(); div.remove(); return text; }"""
     )
     assert label == "idle 4 h 12 min"
+
+
+def test_the_trip_page_downloads_its_pdf_report(site, make_page):
+    """The trip page's "Report (PDF)" is the trip report of docs/report.md, as the API makes it."""
+    rp = make_page()
+    page = rp.page
+    page.goto(f"{site['server'].url}/#/dumps/{site['dump_id']}/trip")
+    link = page.wait_for_selector("[data-testid=trip-report]")
+    with page.expect_download() as download:
+        link.click()
+    assert download.value.suggested_filename == f"dump-{site['dump_id']}-report.pdf"
+    with open(download.value.path(), "rb") as f:
+        assert f.read(5) == b"%PDF-"
+    assert rp.outside_requests() == [] and rp.errors == []
