@@ -60,7 +60,7 @@ def kernel(t, w, acc, mag):
         outs = (np.ones((n, 3)), np.ones((n, 3)), np.ones(n), np.ones((n, 6)), np.ones(n), np.ones(n, dtype=np.int64))
         _KERNEL_CACHE[key] = (y, mref, gps, FilterParams().record(), outs)
     y, mref, gps, prm, outs = _KERNEL_CACHE[key]
-    forward_compact(t, w, y, mag, gps, mref, prm, *outs, *new_state())
+    forward_compact(t, w, y, mag, gps, np.ones(n), mref, prm, *outs, *new_state())
 
 
 def main() -> None:

@@ -138,9 +138,18 @@ def speed_along_x(
         v[moving] = np.hypot(v[moving], climb[moving])
     if airspeed_mps is not None and np.isfinite(airspeed_mps).any():
         va = _trailing_mean(t_s, np.asarray(airspeed_mps, dtype=np.float64), SPEED_WINDOW_S)
-        flying = fix & np.isfinite(va) & (va > FLYING_AIRSPEED_MPS)
+        flying = fix & flying_at(t_s, airspeed_mps)
         v[flying] = va[flying]
     return v
+
+
+def flying_at(t_s: np.ndarray, airspeed_mps: np.ndarray | None) -> np.ndarray:
+    """Where `speed_along_x` takes the pitot's airspeed (its mean over the second before, above
+    FLYING_AIRSPEED_MPS) rather than the GPS's speed over the ground: bool per sample."""
+    if airspeed_mps is None or not np.isfinite(airspeed_mps).any():
+        return np.zeros(t_s.shape[0], dtype=bool)
+    va = _trailing_mean(t_s, np.asarray(airspeed_mps, dtype=np.float64), SPEED_WINDOW_S)
+    return np.isfinite(va) & (va > FLYING_AIRSPEED_MPS)
 
 
 class CausalSpeedAlongX:
@@ -148,6 +157,7 @@ class CausalSpeedAlongX:
     computes there, by running the batch function over the samples it reads (the last two windows)."""
 
     def __init__(self) -> None:
+        self.flying = False  # the last fix's speed is the airspeed (flying_at), not the GPS's
         self._t: list[float] = []
         self._alt: list[float] = []
         self._air: list[float] = []
@@ -171,4 +181,6 @@ class CausalSpeedAlongX:
         v = np.full(n, np.nan)
         v[-1] = gps_speed_mps
         t = np.array(self._t)
-        return float(speed_along_x(t, v, np.array(self._alt), np.array(self._air))[-1])
+        air = np.array(self._air)
+        self.flying = bool(flying_at(t, air)[-1])
+        return float(speed_along_x(t, v, np.array(self._alt), air)[-1])

@@ -17,7 +17,9 @@ One sample (`_step`), stage by stage, each a small function numba inlines:
    (fusion.acceleration);
 5. `_inertial_average`: the specific force averaged where gravity is constant;
 6. `_accelerometer_update`, eqs. (8) and (13): the averaged force as the measurement, motion
-   de-weighted as coloured noise, gated;
+   de-weighted as coloured noise, gated; `_velocity_difference`: with fixes a second apart,
+   gravity from the force integrated between them less their velocity change, at each fix,
+   in place of the per-sample update;
 7. `_north_orthogonal`, `_heading_update`: heading, a scalar filter on the north direction n
    (first column of R, eq. 4) from the magnetometer against its reference (fusion.heading).
 
@@ -56,6 +58,11 @@ REST_NOISE_CHI2 = 40.0
 # record means, drift updates moving r) reached 33 in 4000 standing samples at 100 Hz
 STILL_JUMP_CHI2 = 60.0
 STILL_REF_S = 5.0  # averaging time of the standing gravity the force is compared with
+# the GPS velocity difference: fixes this far apart at least (closer ones, e.g. the batch's "standing"
+# at every sample, say nothing the sample does not) and at most (beyond, the gyro attitude and the
+# speed's direction along X are too uncertain: the per-sample update takes over)
+VEL_MIN_SPAN_S = 0.5
+VEL_MAX_SPAN_S = 3.0
 STILL_SPEED_MPS = 0.2  # GPS speed below this is standing (a receiver's speed noise is ~0.05 m/s)
 
 # The filter's memory besides P, one record per filter (numba reads the fields by name; the
@@ -95,6 +102,10 @@ STATE_DTYPE = np.dtype(
         ("fix_speed_mps", "f8"),
         ("fix_dspeed_mps2", "f8"),  # the last GPS fix
         ("fix_speed_prev_mps", "f8"),  # speed of the fix before the last one
+        ("vel_force_gs", "f8", (3,)),  # integral of the specific force since the last fix, quasi-inertial frame, g*s
+        ("vel_span_s", "f8"),  # how long that integral runs (0: no integral under way)
+        ("vel_prev_gs", "f8", (3,)),  # the last fix's velocity in the quasi-inertial frame, in g*s (V x_hat / g)
+        ("vel_update_t_s", "f8"),  # clock of the last velocity-difference update (-inf: none yet)
         ("still", "f8"),  # standing-still mode: 1 in it, 0 out
         ("still_ref", "f8", (3,)),  # standing: the gravity seen since standing began (slow average of the force, g)
         ("mag_ref_set", "f8"),
@@ -168,6 +179,7 @@ class FilterParams:
     smooth_lowpass_s: float = 3.0  # batch: time constant of the zero-phase average (no lag, so longer)
     gyro_range_rps: float = math.inf  # a reading at or beyond this is saturated
     acc_noise_density_g: float = 0.00018  # g/sqrt(Hz): white noise, what remains of acc_noise_g standing still
+    gps_speed_noise_mps: float = 0.1  # a fix's speed noise (receivers ~0.05); 0: no velocity difference
 
     def record(self) -> np.recarray:
         """The parameters as the compiled filter reads them: a one-element record array, field by name."""
@@ -210,7 +222,7 @@ def new_record(dtype: np.dtype) -> np.recarray:
 
 
 @jit(inline=True)
-def _step(s, P, w_in, y, mag, gps_speed, mref, dt, p, wk):
+def _step(s, P, w_in, y, mag, gps_speed, speed_is_ground, mref, dt, p, wk):
     """One sample, in the order of the paper's equations; returns its flags (F_*).
 
     filter_step's body, inlined into the batch loops (no call per sample).
@@ -236,10 +248,14 @@ def _step(s, P, w_in, y, mag, gps_speed, mref, dt, p, wk):
     y0, y1, y2, compensated = _gps_compensated(s, y, w, still)
     if compensated:
         flags |= F_GPS_COMP
+    # with fixes a second apart the velocity difference takes the place of the per-sample update
+    by_velocity = s.clock_s - s.vel_update_t_s <= VEL_MAX_SPAN_S and not still
     if y0 == y0 and y1 == y1 and y2 == y2:
         y0, y1, y2 = _inertial_average(s, y0, y1, y2, gyro_bad or still)
-        if _accelerometer_update(s, P, y0, y1, y2, dt, still, p, wk.gain):  # eqs. (8), (13)
+        if _accelerometer_update(s, P, y0, y1, y2, dt, still, by_velocity, p, wk.gain):  # eqs. (8), (13)
             flags |= F_ACC_USED
+    if _velocity_difference(s, P, y, gps_speed, speed_is_ground, dt, gyro_bad, still, p, wk.gain):
+        flags |= F_ACC_USED | F_GPS_COMP
     _north_orthogonal(s.n, s.x[0:3])
     flags |= _heading_update(s, P, mag, mref, dt, p, wk)
     return flags
@@ -452,6 +468,65 @@ def _gps_compensated(s, y, w, still):
 
 
 @jit(inline=True)
+def _velocity_difference(s, P, y, gps_speed, speed_is_ground, dt, gyro_bad, still, p, k):
+    """Gravity from the GPS velocity difference (docs/fusion.md, "The accelerometer is not gravity").
+
+    In the quasi-inertial frame gravity is constant, so the specific force integrated from one fix
+    to the next is g T + v(t_k) - v(t_k-1): every part of the vehicle's motion (braking, the turn's
+    centripetal term, a climb) is in the velocity difference, with no lag, because force and
+    velocity cover the same interval. The velocity is V along body X (the speed along X: climb
+    included), turned into the frame by the gyro attitude at the fix. At the fix, gravity in
+    today's body axes is a tilt measurement whose noise is the fixes' speed noise over T.
+    An airspeed (speed_is_ground 0: flying) is no inertial velocity: a gust changes it by a
+    metre per second without any acceleration, and in wind the ground velocity is not along X;
+    such a fix ends the interval and the per-sample update carries on.
+    Returns True if this sample was such a fix and its measurement was used.
+    """
+    if not (p.gps_speed_noise_mps > 0.0):
+        return False
+    q = s.q_inertial
+    q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
+    acc = s.vel_force_gs
+    if gyro_bad or not (y[0] == y[0] and y[1] == y[1] and y[2] == y[2]) or s.vel_span_s > VEL_MAX_SPAN_S:
+        s.vel_span_s = -1.0  # the interval is broken: wait for the next fix
+    elif s.vel_span_s >= 0.0:
+        f0, f1, f2 = _qrot(q0, q1, q2, q3, y[0], y[1], y[2])
+        acc[0] += f0 * dt
+        acc[1] += f1 * dt
+        acc[2] += f2 * dt
+        s.vel_span_s += dt
+    if not (gps_speed == gps_speed):
+        return False
+    if not (speed_is_ground > 0.0):
+        s.vel_span_s = -1.0
+        return False
+    v0, v1, v2 = _qrot(q0, q1, q2, q3, gps_speed / G0, 0.0, 0.0)
+    span = s.vel_span_s
+    used = False
+    if span >= VEL_MIN_SPAN_S and not still:
+        pv = s.vel_prev_gs
+        g0 = (acc[0] - (v0 - pv[0])) / span
+        g1 = (acc[1] - (v1 - pv[1])) / span
+        g2 = (acc[2] - (v2 - pv[2])) / span
+        m0, m1, m2 = _qrot(q0, -q1, -q2, -q3, g0, g1, g2)
+        ny = math.sqrt(m0 * m0 + m1 * m1 + m2 * m2)
+        if abs(ny - 1.0) <= p.acc_gate_g:
+            sv = p.gps_speed_noise_mps / (G0 * span)
+            rvar = p.acc_noise_g * p.acc_noise_g + 2.0 * sv * sv
+            r = s.x[0:3]
+            _update3(s.x, P, 0, m0 - r[0], m1 - r[1], m2 - r[2], rvar, k)
+            project_to_sphere(r, P)
+            s.vel_update_t_s = s.clock_s
+            used = True
+    acc[0] = 0.0
+    acc[1] = 0.0
+    acc[2] = 0.0
+    s.vel_span_s = 0.0
+    s.vel_prev_gs[0], s.vel_prev_gs[1], s.vel_prev_gs[2] = v0, v1, v2
+    return used
+
+
+@jit(inline=True)
 def _inertial_average(s, y0, y1, y2, restart):
     """The specific force averaged where gravity is constant (fusion.acceleration): rotated into the
     quasi-inertial frame, low-passed there by a critically damped second order (two first-order
@@ -475,14 +550,15 @@ def _inertial_average(s, y0, y1, y2, restart):
 
 
 @jit(inline=True)
-def _accelerometer_update(s, P, y0, y1, y2, dt, still, p, k):
+def _accelerometer_update(s, P, y0, y1, y2, dt, still, skip, p, k):
     """Eqs. (8) and (13): y = C x + noise with C = [I 0]. R is white noise plus the motion the
     averaged force still carries (coloured, fusion.acceleration); a force more than acc_gate_g off
     1 g is no tilt measurement. r is renormalised and P projected after the update. True if used.
 
     Standing still the force is gravity and nothing else: the sample itself with the accelerometer's
     white noise (a calibration residual is the same in every sample: it moves the accelerometer's
-    tilt, which the filter is to meet); no motion term, no memory of the braking."""
+    tilt, which the filter is to meet); no motion term, no memory of the braking.
+    skip: the GPS velocity difference measures the tilt instead (the motion envelope still follows)."""
     x = s.x
     r = x[0:3]
     ny = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
@@ -511,7 +587,7 @@ def _accelerometer_update(s, P, y0, y1, y2, dt, still, p, k):
         corr = p.acc_corr_s if p.acc_corr_s > 0.0 else p.acc_lowpass_s
         rvar = acc_noise_variance(p.acc_noise_g, m2 + p.motion_acc_g * p.motion_acc_g, corr, dt if dt > 0.0 else 1.0)
     s.acc_var = rvar
-    if not (abs(ny - 1.0) <= p.acc_gate_g):
+    if skip or not (abs(ny - 1.0) <= p.acc_gate_g):
         return False
     _update3(x, P, 0, nu0, nu1, nu2, rvar, k)
     project_to_sphere(r, P)
@@ -655,6 +731,8 @@ def _init(s, P, w, y, p):
     s.fix_speed_prev_mps = math.nan
     s.fix_dspeed_mps2 = 0.0
     s.still = 0.0
+    s.vel_span_s = -1.0
+    s.vel_update_t_s = -1e300
     q = s.q_inertial
     q[0] = 1.0
     q[1] = 0.0
@@ -867,19 +945,21 @@ def _swap_lowpass(a, b):
 
 
 @jit
-def filter_step(st, P, w, y, mag, gps_speed, mref, dt, prm, work):
+def filter_step(st, P, w, y, mag, gps_speed, speed_is_ground, mref, dt, prm, work):
     """Advance the filter by one sample; returns the sample's flags.
 
     st, P, work from `new_state()`, prm from `FilterParams.record()`. w gyro (rad/s), y specific
-    force in g (eq. 8), mag (uT, NaN if none), gps_speed (m/s at a fix at this sample, else NaN),
+    force in g (eq. 8), mag (uT, NaN if none), gps_speed (m/s at a fix at this sample, else NaN:
+    the speed along body X), speed_is_ground (1.0 if that speed is the GPS's over the ground, 0.0 if
+    an airspeed: only a ground speed gives the velocity difference),
     mref = (field norm uT, dip rad, declination rad; NaN norm/dip = learn them), dt since the
     previous sample.
     """
-    return _step(st[0], P, w, y, mag, gps_speed, mref, dt, prm[0], work[0])
+    return _step(st[0], P, w, y, mag, gps_speed, speed_is_ground, mref, dt, prm[0], work[0])
 
 
 @jit
-def forward(t, gyro, y, mag, gps_speed, mref, prm, xs, ps, ns, phs, psi_pred, ph_pred, flags, qgs, st, P, work):
+def forward(t, gyro, y, mag, gps_speed, ground, mref, prm, xs, ps, ns, phs, psi_pred, ph_pred, flags, qgs, st, P, work):
     """Batch forward pass: filter_step over every sample, storing what the smoother needs.
 
     st, P, work: a fresh `new_state()` (compiled code allocates nothing).
@@ -891,7 +971,7 @@ def forward(t, gyro, y, mag, gps_speed, mref, prm, xs, ps, ns, phs, psi_pred, ph
     nsamp = t.shape[0]
     for k in range(nsamp):
         dt = t[k] - t[k - 1] if k > 0 else 0.0
-        f = _step(s, P, gyro[k], y[k], mag[k], gps_speed[k], mref[k], dt, p, wk)
+        f = _step(s, P, gyro[k], y[k], mag[k], gps_speed[k], ground[k], mref[k], dt, p, wk)
         flags[k] = f
         for i in range(6):
             xs[k, i] = x[i]
@@ -924,7 +1004,7 @@ def forward_arrays(n: int):
 
 
 @jit
-def forward_compact(t, gyro, y, mag, gps_speed, mref, prm, rs, bs, psis, prr, phs, flags, st, P, work):
+def forward_compact(t, gyro, y, mag, gps_speed, ground, mref, prm, rs, bs, psis, prr, phs, flags, st, P, work):
     """Forward pass storing only the outputs (r, drift, heading, 6 unique P_rr terms): the live numbers.
 
     st, P, work as for `forward`.
@@ -935,7 +1015,7 @@ def forward_compact(t, gyro, y, mag, gps_speed, mref, prm, rs, bs, psis, prr, ph
     x = s.x
     for k in range(t.shape[0]):
         dt = t[k] - t[k - 1] if k > 0 else 0.0
-        flags[k] = _step(s, P, gyro[k], y[k], mag[k], gps_speed[k], mref[k], dt, p, wk)
+        flags[k] = _step(s, P, gyro[k], y[k], mag[k], gps_speed[k], ground[k], mref[k], dt, p, wk)
         for i in range(3):
             rs[k, i] = x[i]
             bs[k, i] = x[3 + i]

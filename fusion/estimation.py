@@ -96,10 +96,14 @@ def estimate(
     mag_reference: np.ndarray | None = None,
     params: FilterParams | None = None,
     smooth_pass: bool = True,
+    speed_is_ground: np.ndarray | None = None,
 ) -> AttitudeEstimate:
     """Run the filter over whole arrays: forward only, or forward plus RTS smoother.
 
     mag_reference: (3,) or (N,3) of (field norm uT, dip rad, declination rad), NaN norm/dip to learn them.
+    gps_speed_mps: the speed along body X at each fix (NaN between); speed_is_ground (bool per sample,
+    default all True): that speed is the GPS's over the ground, not an airspeed (only a ground
+    speed gives the filter's velocity-difference measurement, fusion.attitude._velocity_difference).
     """
     t = np.ascontiguousarray(t_s, dtype=np.float64)
     n = t.shape[0]
@@ -107,6 +111,7 @@ def estimate(
     y = np.ascontiguousarray(acc_mps2, dtype=np.float64).reshape(n, 3) / G0
     mag = np.full((n, 3), np.nan) if mag_ut is None else np.ascontiguousarray(mag_ut, dtype=np.float64).reshape(n, 3)
     gps = np.full(n, np.nan) if gps_speed_mps is None else np.ascontiguousarray(gps_speed_mps, dtype=np.float64)
+    ground = np.ones(n) if speed_is_ground is None else np.asarray(speed_is_ground, dtype=np.float64).reshape(n)
     if mag_reference is None:
         mref = np.tile(np.array([np.nan, np.nan, 0.0]), (n, 1))
     else:
@@ -115,7 +120,7 @@ def estimate(
     if not (smooth_pass and n > 1):
         rs, bs, psi, prr6, ph = np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty((n, 6)), np.empty(n)
         flags = np.zeros(n, dtype=np.int64)
-        forward_compact(t, gyro, y, mag, gps, mref, prm, rs, bs, psi, prr6, ph, flags, *new_state())
+        forward_compact(t, gyro, y, mag, gps, ground, mref, prm, rs, bs, psi, prr6, ph, flags, *new_state())
         p_rr = np.empty((n, 3, 3))
         p_rr[:, 0, 0], p_rr[:, 1, 1], p_rr[:, 2, 2] = prr6[:, 0], prr6[:, 1], prr6[:, 2]
         p_rr[:, 0, 1] = p_rr[:, 1, 0] = prr6[:, 3]
@@ -132,6 +137,7 @@ def estimate(
             y,
             mag,
             gps,
+            ground,
             mref,
             prm,
             out["xs"],
@@ -164,6 +170,7 @@ def estimate(
             y2,
             mag,
             gps,
+            ground,
             mref,
             prm2,
             out["xs"],

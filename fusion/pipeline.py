@@ -15,7 +15,7 @@ from collections.abc import Callable
 import numpy as np
 
 from fusion import airdata, geomag
-from fusion.acceleration import gps_speed_profile, speed_along_x, vehicle_acceleration
+from fusion.acceleration import flying_at, gps_speed_profile, speed_along_x, vehicle_acceleration
 from fusion.attitude import STILL_SPEED_MPS, FilterParams
 from fusion.calibration import Calibration
 from fusion.columns import FUSED_COLUMNS
@@ -177,7 +177,8 @@ def fuse(
         gps_in = np.where(standing, 0.0, np.nan)
     else:
         acc_in, gps_in = acc, gps_speed
-    est = estimate(out["t_s"], gyro, acc_in, samples.mag_ut if has_mag else None, gps_in, mref, params, smooth)
+    ground = ~flying_at(out["t_s"], air)
+    est = estimate(out["t_s"], gyro, acc_in, samples.mag_ut if has_mag else None, gps_in, mref, params, smooth, ground)
     out.update(attitude_columns(est, has_mag))
     report(0.6, "sensors")
     out["gyro_x_dps"], out["gyro_y_dps"], out["gyro_z_dps"] = np.rad2deg(gyro).T.copy()

@@ -82,7 +82,11 @@ class StreamingFusion:
         """A live board gets its first GPS fix: heading becomes true from here on."""
         self._mref[2] = math.radians(declination_deg)
 
-    def update(self, t_s: float, gyro_rps, acc_mps2, mag_ut=None, gps_speed_mps: float = math.nan) -> dict:
+    def update(
+        self, t_s: float, gyro_rps, acc_mps2, mag_ut=None, gps_speed_mps: float = math.nan, speed_is_ground: bool = True
+    ) -> dict:
+        """One sample; gps_speed_mps is the speed along X at a fix (NaN between), speed_is_ground
+        False when that speed is an airspeed (estimate()'s argument of the same name)."""
         t = float(t_s)
         if self._t_prev is not None and not t > self._t_prev:
             raise ValueError(f"sample time {t} is not after the previous one ({self._t_prev})")
@@ -93,7 +97,8 @@ class StreamingFusion:
         if np.isfinite(m).all():
             self._has_mag = True
         gps = float(gps_speed_mps) if gps_speed_mps is not None else math.nan
-        flags = filter_step(self._st, self._P, w, y, m, gps, self._mref, dt, self._prm, self._work)
+        ground = 1.0 if speed_is_ground else 0.0
+        flags = filter_step(self._st, self._P, w, y, m, gps, ground, self._mref, dt, self._prm, self._work)
         self._t_prev = t
         self.samples += 1
         return self._result(t, flags)
@@ -214,7 +219,7 @@ class LiveFuser:
         p = float(s.pressure_pa[0]) if s.pressure_pa is not None else math.nan
         baro_alt = float(pressure_altitude_m(p)) if math.isfinite(p) else math.nan
         speed_x = self.speed_along_x.update(t_s, gps_speed, baro_alt, self._airspeed_prev)
-        att = self.filter.update(t_s, gyro, acc, mag, speed_x)
+        att = self.filter.update(t_s, gyro, acc, mag, speed_x, not self.speed_along_x.flying)
 
         out = {k: math.nan for k in FUSED_COLUMNS}
         out["t_s"] = t_s
