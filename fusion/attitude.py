@@ -102,6 +102,7 @@ STATE_DTYPE = np.dtype(
         ("fix_speed_mps", "f8"),
         ("fix_dspeed_mps2", "f8"),  # the last GPS fix
         ("fix_speed_prev_mps", "f8"),  # speed of the fix before the last one
+        ("fix_interval_s", "f8"),  # time between the last two fixes
         ("vel_force_gs", "f8", (3,)),  # integral of the specific force since the last fix, quasi-inertial frame, g*s
         ("vel_span_s", "f8"),  # how long that integral runs (0: no integral under way)
         ("vel_prev_gs", "f8", (3,)),  # the last fix's velocity in the quasi-inertial frame, in g*s (V x_hat / g)
@@ -394,6 +395,7 @@ def _gps_fix(s, gps_speed):
         s.fix_dspeed_mps2 = (gps_speed - s.fix_speed_mps) / age
     else:
         s.fix_dspeed_mps2 = 0.0
+    s.fix_interval_s = age if age > 0.0 else math.inf
     s.fix_t_s = s.clock_s
     s.fix_speed_prev_mps = s.fix_speed_mps
     s.fix_speed_mps = gps_speed
@@ -405,11 +407,19 @@ def _standing_still(s, P, y, rest, dt, p):
 
     Quiet sensors are not enough (a car braking hard at a constant 0.9 g is quiet too): the GPS
     must say the vehicle stands, in its last two fixes (a car that has stopped, not one whose last
-    fix caught its last metres). Without recent fixes nothing can say it.
+    fix caught its last metres). Without recent fixes nothing can say it. A fix speaks until the
+    next one is due: 1.5 of its interval, at most 1.5 s (the batch's fixes come every sample while
+    its speed profile says standing, so when they end the car has begun to move; lingering a
+    second and a half there took the pull-away's first metres for gravity).
     """
     y_ok = y[0] == y[0] and y[1] == y[1] and y[2] == y[2]
     age = s.clock_s - s.fix_t_s
-    standing = rest and age <= 1.5 and s.fix_speed_mps < STILL_SPEED_MPS and s.fix_speed_prev_mps < STILL_SPEED_MPS
+    standing = (
+        rest
+        and age <= min(1.5, 1.5 * s.fix_interval_s)
+        and s.fix_speed_mps < STILL_SPEED_MPS
+        and s.fix_speed_prev_mps < STILL_SPEED_MPS
+    )
     if not standing:
         s.still = 0.0
         return False
@@ -730,6 +740,7 @@ def _init(s, P, w, y, p):
     s.fix_speed_mps = math.nan
     s.fix_speed_prev_mps = math.nan
     s.fix_dspeed_mps2 = 0.0
+    s.fix_interval_s = math.inf
     s.still = 0.0
     s.vel_span_s = -1.0
     s.vel_update_t_s = -1e300
