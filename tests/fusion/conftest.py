@@ -144,3 +144,14 @@ def make_session(
 @pytest.fixture
 def session_factory():
     return make_session
+
+
+@pytest.fixture(scope="module")
+def road_calibration():
+    """The simulated board calibrated on its own cube session (seed 3), for the stress-scenario slices."""
+    import simulator
+    from fusion.calibration import calibrate_segments
+
+    res = calibrate_segments(simulator.simulate("calibration-cube", seed=3, duration_scale=0.3).segments)
+    assert res.ok, res.verdict()
+    return res.calibration

@@ -13,7 +13,6 @@ import numpy as np
 import pytest
 
 import simulator
-from fusion.calibration import calibrate_segments
 from fusion.pipeline import fuse_segment
 
 SEED = 3
@@ -22,19 +21,12 @@ ROLL_GOAL_DEG = 0.5  # issue 13's goal (at full length)
 PITCH_BOUND_DEG = 1.0  # this slice's pitch: 1.19-1.25 before, 0.63-0.76 after
 
 
-@pytest.fixture(scope="module")
-def calibration():
-    res = calibrate_segments(simulator.simulate("calibration-cube", seed=SEED, duration_scale=0.3).segments)
-    assert res.ok, res.verdict()
-    return res.calibration
-
-
 @pytest.mark.parametrize("rate_hz", [5.0, 100.0])
-def test_live_tilt_on_the_mountain_road(calibration, rate_hz):
+def test_live_tilt_on_the_mountain_road(road_calibration, rate_hz):
     sim = simulator.simulate("mountain-road", seed=SEED, duration_scale=SCALE, rate_hz=rate_hz)
     (seg,) = sim.segments
     idx = np.searchsorted(sim.truth["tick"], seg.sensors["tick"])
-    out = fuse_segment(seg, calibration, smooth=False)
+    out = fuse_segment(seg, road_calibration, smooth=False)
     late = out["t_s"] >= 10.0
     rmse = {}
     for k in ("roll", "pitch"):

@@ -14,22 +14,14 @@ import numpy as np
 import pytest
 
 import simulator
-from fusion.calibration import calibrate_segments
 from fusion.pipeline import fuse_segment
 
 SEED = 3
 BOUND_DEG = 0.4
 
 
-@pytest.fixture(scope="module")
-def calibration():
-    res = calibrate_segments(simulator.simulate("calibration-cube", seed=SEED, duration_scale=0.3).segments)
-    assert res.ok, res.verdict()
-    return res.calibration
-
-
 @pytest.mark.parametrize("rate_hz", [5.0, 100.0])
-def test_batch_pitch_while_pulling_away_from_a_stop_on_the_slope(calibration, rate_hz):
+def test_batch_pitch_while_pulling_away_from_a_stop_on_the_slope(road_calibration, rate_hz):
     sim = simulator.simulate("hilly-road", seed=SEED, duration_scale=0.25, rate_hz=rate_hz)
     (seg,) = sim.segments
     idx = np.searchsorted(sim.truth["tick"], seg.sensors["tick"])
@@ -42,7 +34,7 @@ def test_batch_pitch_while_pulling_away_from_a_stop_on_the_slope(calibration, ra
     for b in stops:
         pulling_away |= (t >= b) & (t <= b + 15.0) & accelerating
     assert pulling_away.sum() >= 5 * rate_hz
-    out = fuse_segment(seg, calibration, smooth=True)
+    out = fuse_segment(seg, road_calibration, smooth=True)
     err = out["pitch_deg"][pulling_away] - np.asarray(sim.truth["pitch_deg"])[idx][pulling_away]
     rmse = float(np.sqrt(np.mean(err**2)))
     assert rmse <= BOUND_DEG, f"pitch RMSE {rmse:.2f} deg pulling away"

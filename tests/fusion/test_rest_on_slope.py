@@ -13,20 +13,12 @@ import numpy as np
 import pytest
 
 import simulator
-from fusion.calibration import calibrate_segments
 from fusion.conversion import samples_from_segment
 from fusion.pipeline import fuse_segment
 
 SEED = 3
 SETTLE_S = 5.0  # "a few seconds" after the car has come to rest
 TOLERANCE_DEG = 0.2
-
-
-@pytest.fixture(scope="module")
-def calibration():
-    res = calibrate_segments(simulator.simulate("calibration-cube", seed=SEED, duration_scale=0.3).segments)
-    assert res.ok, res.verdict()
-    return res.calibration
 
 
 def _up(roll_deg, pitch_deg):
@@ -37,11 +29,11 @@ def _up(roll_deg, pitch_deg):
 @pytest.mark.parametrize("smooth", [pytest.param(True, id="batch"), pytest.param(False, id="live")])
 @pytest.mark.parametrize("rate_hz", [5.0, 100.0])
 @pytest.mark.parametrize("scenario", ["mountain-road", "hilly-road"])
-def test_tilt_at_rest_on_a_slope_converges_to_the_accelerometers(calibration, scenario, rate_hz, smooth):
+def test_tilt_at_rest_on_a_slope_converges_to_the_accelerometers(road_calibration, scenario, rate_hz, smooth):
     sim = simulator.simulate(scenario, seed=SEED, duration_scale=0.25, rate_hz=rate_hz)
     (seg,) = sim.segments
     t = seg.sensors["tick"] / rate_hz  # seconds since power-on, as the phases
-    acc = samples_from_segment(seg, calibration).acc_mps2
+    acc = samples_from_segment(seg, road_calibration).acc_mps2
     # at rest by the truth: no velocity and no acceleration (the smooth pull-away begins within
     # the last knot of a stop phase, when the car's specific force is no longer gravity alone)
     truth = {
@@ -51,7 +43,7 @@ def test_tilt_at_rest_on_a_slope_converges_to_the_accelerometers(calibration, sc
     at_rest = (np.linalg.norm(truth["vel_enu_mps"], axis=1) < 0.01) & (
         np.linalg.norm(truth["acc_enu_mps2"], axis=1) < 0.01
     )
-    out = fuse_segment(seg, calibration, smooth=smooth)
+    out = fuse_segment(seg, road_calibration, smooth=smooth)
     up = _up(out["roll_deg"], out["pitch_deg"])
     stops = [(a, b) for name, a, b in sim.phases if name.startswith("stopped") and b - a >= 20.0]
     assert len(stops) == 2
