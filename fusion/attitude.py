@@ -24,7 +24,7 @@ One sample (`_step`), stage by stage, each a small function numba inlines:
    (first column of R, eq. 4) from the magnetometer against its reference (fusion.heading).
 
 `filter_step` is the one entry point per sample: the batch forward passes (`forward`,
-`forward_compact`) inline the same `_step` and the streaming form (fusion.stream) calls it, so
+`forward_compact`, `forward_frame`) inline the same `_step` and the streaming form (fusion.stream) calls it, so
 both give the same numbers. The RTS smoother (fusion.smoother) reuses `predict` and
 `project_to_sphere`; fusion.estimation runs all of it over whole arrays.
 
@@ -993,6 +993,23 @@ def forward(t, gyro, y, mag, gps_speed, ground, mref, prm, xs, ps, ns, phs, psi_
         phs[k] = s.heading_var
         psi_pred[k] = paper_heading(s.r_pred, s.n_pred)
         ph_pred[k] = s.heading_var_pred
+        for i in range(4):
+            qgs[k, i] = s.q_inertial[i]
+
+
+@jit
+def forward_frame(t, gyro, y, mag, gps_speed, ground, mref, prm, flags, qgs, st, P, work):
+    """Forward pass storing only the flags and the quasi-inertial frame: the batch's first pass,
+    which needs nothing else (the states and covariances are the second pass's).
+
+    st, P, work as for `forward`.
+    """
+    s = st[0]
+    p = prm[0]
+    wk = work[0]
+    for k in range(t.shape[0]):
+        dt = t[k] - t[k - 1] if k > 0 else 0.0
+        flags[k] = _step(s, P, gyro[k], y[k], mag[k], gps_speed[k], ground[k], mref[k], dt, p, wk)
         for i in range(4):
             qgs[k, i] = s.q_inertial[i]
 

@@ -1,8 +1,8 @@
 """The attitude filter over whole arrays: forward only (the live numbers), or the batch path of
 two forward passes, a zero-phase average and the RTS smoother.
 
-Pass 1, `fusion.attitude.forward`, gives the quasi-inertial frame (gyro-only attitude with the
-estimated drift); the specific force is averaged in that frame by a first-order low-pass run
+Pass 1, `fusion.attitude.forward_frame`, gives the quasi-inertial frame (gyro-only attitude with
+the estimated drift; it stores only that and the flags); the specific force is averaged in that frame by a first-order low-pass run
 forward then backward (`centred_average`: zero phase, so a longer window than the live filter can
 afford); pass 2 uses that average as the measurement, and `fusion.smoother.smooth` runs backwards
 over its stored states.
@@ -10,18 +10,25 @@ over its stored states.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from fusion.attitude import F_GYRO_BAD, F_STILL, G0, FilterParams, forward, forward_arrays, forward_compact, new_state
+from fusion.attitude import (
+    F_GYRO_BAD,
+    F_STILL,
+    G0,
+    FilterParams,
+    _qrot,
+    forward,
+    forward_arrays,
+    forward_compact,
+    forward_frame,
+    new_state,
+)
+from fusion.jit import jit
 from fusion.smoother import new_work, smooth
-
-
-def _qrot_arrays(q: np.ndarray, v: np.ndarray) -> np.ndarray:
-    w, u = q[:, :1], q[:, 1:]
-    t = 2.0 * np.cross(u, v)
-    return v + w * t + np.cross(u, t)
 
 
 def centred_average(
@@ -40,25 +47,67 @@ def centred_average(
             if b > a:
                 out[a:b] = centred_average(t[a:b], y[a:b], qg[a:b], tau_s) if b - a >= 2 else y[a:b]
         return out
-    from scipy.signal import lfilter
-
-    n = t.shape[0]
     ok = np.isfinite(y).all(axis=1) & (np.abs(qg).sum(axis=1) > 0)
     if ok.sum() < 2:
         return y.copy()
-    a = _qrot_arrays(qg, np.where(ok[:, None], y, 0.0))
-    idx = np.maximum.accumulate(np.where(ok, np.arange(n), 0))
-    a = a[idx]
     dt = float(np.median(np.diff(t)))
     alpha = 1.0 - np.exp(-dt / tau_s)
-    b, den = [alpha], [1.0, alpha - 1.0]
-    zi = a[np.argmax(ok)]
-    fwd = lfilter(b, den, a, axis=0, zi=(1.0 - alpha) * zi[None, :])[0]
-    back = lfilter(b, den, fwd[::-1], axis=0, zi=(1.0 - alpha) * fwd[-1][None, :])[0][::-1]
-    conj = qg * np.array([1.0, -1.0, -1.0, -1.0])
-    out = _qrot_arrays(conj, back)
-    out[~ok] = np.nan
+    n = t.shape[0]
+    out = np.empty((n, 3))
+    _lowpass_in_frame(
+        np.ascontiguousarray(y, dtype=np.float64),
+        np.ascontiguousarray(qg),
+        ok,
+        alpha,
+        np.empty((n, 3)),
+        np.empty((n, 3)),
+        out,
+    )
     return out
+
+
+@jit
+def _lowpass_in_frame(y, qg, ok, alpha, a, fwd, out):
+    """centred_average's loop (compiled): y rotated into the quasi-inertial frame (a missing sample
+    held from the last valid one), a first-order low-pass run forward from the first valid sample,
+    then backward from the end, rotated back into each sample's body axes. The same arithmetic as
+    the numpy/scipy form it replaced (tests/fusion/test_batch_speed.py compares them)."""
+    n = y.shape[0]
+    h0 = 0.0
+    h1 = 0.0
+    h2 = 0.0
+    first = -1
+    for k in range(n):
+        if ok[k]:
+            h0, h1, h2 = _qrot(qg[k, 0], qg[k, 1], qg[k, 2], qg[k, 3], y[k, 0], y[k, 1], y[k, 2])
+            if first < 0:
+                first = k
+        a[k, 0] = h0
+        a[k, 1] = h1
+        a[k, 2] = h2
+    keep = 1.0 - alpha
+    for i in range(3):
+        z = keep * a[max(first, 0), i]
+        for k in range(n):
+            v = alpha * a[k, i] + z
+            fwd[k, i] = v
+            z = keep * v
+        z = keep * fwd[n - 1, i]
+        for k in range(n - 1, -1, -1):
+            v = alpha * fwd[k, i] + z
+            a[k, i] = v
+            z = keep * v
+    nan = math.nan
+    for k in range(n):
+        if ok[k]:
+            o0, o1, o2 = _qrot(qg[k, 0], -qg[k, 1], -qg[k, 2], -qg[k, 3], a[k, 0], a[k, 1], a[k, 2])
+            out[k, 0] = o0
+            out[k, 1] = o1
+            out[k, 2] = o2
+        else:
+            out[k, 0] = nan
+            out[k, 1] = nan
+            out[k, 2] = nan
 
 
 def held_gyro(gyro: np.ndarray) -> np.ndarray:
@@ -131,26 +180,8 @@ def estimate(
         # pass 1: the forward filter, for its quasi-inertial frame; pass 2 with the specific force
         # averaged there by a zero-phase (forward-backward) low-pass instead of the causal one
         out = forward_arrays(n)
-        forward(
-            t,
-            gyro,
-            y,
-            mag,
-            gps,
-            ground,
-            mref,
-            prm,
-            out["xs"],
-            out["ps"],
-            out["ns"],
-            out["phs"],
-            out["psi_pred"],
-            out["ph_pred"],
-            out["flags"],
-            out["qgs"],
-            out["st"],
-            out["P"],
-            out["work"],
+        forward_frame(
+            t, gyro, y, mag, gps, ground, mref, prm, out["flags"], out["qgs"], out["st"], out["P"], out["work"]
         )
         p = prm[0]
         tau_s = p.smooth_lowpass_s if p.smooth_lowpass_s > 0.0 else p.acc_lowpass_s
