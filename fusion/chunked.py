@@ -30,7 +30,7 @@ import math
 import numpy as np
 
 from fusion import geomag
-from fusion.acceleration import SPEED_WINDOW_S, speed_along_x
+from fusion.acceleration import SPEED_WINDOW_S, flying_at, speed_along_x
 from fusion.airdata import P0_PA, CausalAirspeed, CausalAltitude, pressure_altitude_m
 from fusion.attitude import F_REST, G0, FilterParams, new_state
 from fusion.estimation import forward_estimate
@@ -99,8 +99,8 @@ class ChunkedFusion:
         if not has_pitot:  # nothing feeds back into the filter's input: the chunk in one pass
             speed_x = self._speed_x(t, gps_speed, baro, nan)
             est = forward_estimate(
-                t, gyro, y, mag, self._gps_in(speed_x, n), mref, self._prm, self._state, self._t_prev
-            )
+                t, gyro, y, mag, self._gps_in(speed_x, n), np.ones(n), mref, self._prm, self._state, self._t_prev
+            )  # no pitot: a fix's speed is always the GPS's over the ground
             air = nan
         else:  # the airspeed at rest needs the filter's rest flag, the filter at a fix the airspeed before it
             est, air = self._with_pitot(t, gyro, y, mag, gps_speed, baro, mref, s, fix)
@@ -178,12 +178,17 @@ class ChunkedFusion:
             sx = self._speed_x(t[a:b], v if gps_speed is not None else None, baro[a:b], shifted)
             if sx is not None and b - a > 1:
                 sx[1:] = np.nan
+            # flying (fusion.acceleration.flying_at over the airspeeds read back): the fix's speed
+            # along X is the pitot's, which gives the filter no velocity difference (as in the batch)
+            tail_t, _, tail_air = self._tail
+            ground = (~flying_at(tail_t, tail_air)[-(b - a) :]).astype(np.float64)
             est = forward_estimate(
                 t[a:b],
                 gyro[a:b],
                 y[a:b],
                 mag[a:b],
                 self._gps_in(sx, b - a),
+                ground,
                 mref[a:b],
                 self._prm,
                 self._state,
