@@ -13,6 +13,7 @@ from backend.api.common import ERRORS, App, Caller, SqlInt
 from backend.usecases import calibration_history as history
 
 router = APIRouter(prefix="/api/boards", tags=["calibrations"], responses=ERRORS)
+CONFLICT = {409: ERRORS[404]}  # the same error body
 
 Vector = list[float]
 Matrix = list[list[float]]
@@ -102,7 +103,7 @@ def compare_calibrations(
     return ComparisonOut(**history.compare(app, actor, serial, a, b))
 
 
-@router.post("/{serial}/calibrations/{version}/roll-back", response_model=CalibrationPut)
+@router.post("/{serial}/calibrations/{version}/roll-back", response_model=CalibrationPut, responses=CONFLICT)
 def roll_back(
     serial: SqlInt,
     version: Annotated[int, Path(ge=1, le=1_000_000)],
@@ -111,6 +112,6 @@ def roll_back(
     body: RollBack | None = None,
 ) -> CalibrationPut:
     """Make an earlier version current again (installed as a new version that says so); the
-    board's dumps are reprocessed with it."""
+    board's dumps are reprocessed with it. 409 when that version is the current one."""
     row, jobs = history.roll_back(app, actor, serial, version, reprocess=True if body is None else body.reprocess)
     return CalibrationPut(calibration=_calibration(row, serial), reprocess_job_ids=jobs)

@@ -6,7 +6,7 @@ from typing import Literal
 
 from fastapi import APIRouter, Query, Response
 
-from backend.api.common import ERRORS, App, Caller, SqlInt
+from backend.api.common import ERRORS, App, Caller, ProfileName, SqlInt
 from backend.usecases import reports
 
 router = APIRouter(prefix="/api/dumps", tags=["reports"], responses={**ERRORS, 409: ERRORS[404]})
@@ -26,7 +26,7 @@ def trip_report(
     app: App,
     actor: Caller,
     paper: Literal["a4", "letter"] = Query("a4", description="A4 or US Letter"),
-    profile: str | None = Query(None, max_length=80, description="judge by this event profile (default: the board's)"),
+    profile: ProfileName | None = Query(None, description="judge by this event profile (default: the board's)"),
 ):
     """The trip's report: verdict against the profile, legs, map, events with their bursts and
     reviews, the trip's charts, and the evidence that ties it to the raw dump (its SHA-256, the

@@ -14,7 +14,7 @@ from datetime import UTC, datetime, timedelta
 
 import numpy as np
 
-from backend.errors import Invalid, NotFound
+from backend.errors import Conflict, NotFound
 from backend.permissions import Actor, Resource
 from backend.usecases.calibrations import install_calibration
 from backend.usecases.context import App
@@ -109,7 +109,7 @@ def roll_back(app: App, actor: Actor, serial: int, version: int, *, reprocess: b
     old = _row(app, serial, version)
     current = app.store.boards.current_calibration(app.store.boards.get(serial)["id"])
     if current is not None and int(current["version"]) == version:
-        raise Invalid(f"version {version} is already board {serial}'s current calibration", code="already_current")
+        raise Conflict(f"version {version} is already board {serial}'s current calibration", code="already_current")
     doc = _doc(old)
     doc["notes"] = dict(doc.get("notes") or {}, rolled_back_from=version)
     return install_calibration(app, actor, serial, doc, note=f"roll back to version {version}", reprocess=reprocess)

@@ -47,7 +47,10 @@ BODIES = {
     ("PUT", "/api/fleets/{fleet_id}/members/{name}"): {"role": "viewer"},
     ("POST", "/api/tokens"): {"fleet_id": 1, "name": "station", "role": "viewer"},
     ("POST", "/api/shares"): {"kind": "recording", "target_id": 1},
+    ("PUT", "/api/viewer/sessions/{token}/highlight"): {"face": None},
+    ("PUT", "/api/events/{event_id}/review"): {"reviewed": True, "note": ""},
 }
+QUERIES = {("GET", "/api/boards/{serial}/calibrations/compare"): {"a": 1, "b": 2}}
 
 
 def _routes(app) -> list:
@@ -73,6 +76,8 @@ def _url(path: str) -> str:
         "token_id": "1",
         "share_id": "1",
         "secret": "x" * 43,
+        "event_id": "1",
+        "version": "1",
         "rest": "nothing/here",
     }.items():
         path = path.replace("{" + name + "}", value).replace("{" + name + ":path}", value)
@@ -132,6 +137,8 @@ def test_every_route_without_credentials_is_refused_with_401(settings):
         checked = 0
         for method, path, name in http:
             kwargs = {"json": BODIES[(method, path)]} if (method, path) in BODIES else {}
+            if (method, path) in QUERIES:
+                kwargs["params"] = QUERIES[(method, path)]
             if (method, path) == ("POST", "/api/dumps"):
                 kwargs = {"files": {"file": ("d.bin", make_dump(serial=1001), "application/octet-stream")}}
             r = c.request(method, _url(path), **kwargs)

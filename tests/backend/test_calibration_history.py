@@ -52,7 +52,7 @@ def test_history_compare_and_roll_back(client):
     assert h["versions"][-1]["current"] and h["versions"][-1]["parts"]["acc"]["J"][0][0] == 1.001
     assert client.get(f"/api/boards/{serial}").json()["calibration_version"] == 3
 
-    assert client.post(f"/api/boards/{serial}/calibrations/3/roll-back").status_code == 422  # already current
+    assert client.post(f"/api/boards/{serial}/calibrations/3/roll-back").status_code == 409  # already current
     assert client.post(f"/api/boards/{serial}/calibrations/9/roll-back").status_code == 404
     assert client.get(f"/api/boards/{serial}/calibrations/compare", params={"a": 1, "b": 9}).status_code == 404
     assert client.get("/api/boards/999/calibration-history").status_code == 404

@@ -16,7 +16,7 @@ import pytest
 import websockets.exceptions
 import websockets.sync.client
 from backend_testkit import make_dump
-from server_testkit import REPO, ServerThread, mrec_cmd, stop_process
+from server_testkit import REPO, ServerThread, admin_session, mrec_cmd, stop_process
 
 from backend.api.origins import normalize_origin, split_host
 from backend.settings import load_settings
@@ -154,10 +154,11 @@ def test_a_foreign_page_cannot_open_a_websocket(server, path):
 
 def test_the_dashboard_and_scripts_open_the_live_socket(server):
     localhost = f"localhost:{server.port}"  # the dashboard opened as http://localhost:PORT/
+    signed_in = server.ws_headers  # the session cookie (accounts, docs/security.md)
     for kwargs in (
-        {"origin": server.url},
-        {"origin": f"http://{localhost}", "additional_headers": {"Host": localhost}},
-        {},
+        {"origin": server.url, "additional_headers": signed_in},
+        {"origin": f"http://{localhost}", "additional_headers": {"Host": localhost, **signed_in}},
+        {"additional_headers": signed_in},
     ):
         with websockets.sync.client.connect(server.ws_url + "/api/live/ws", open_timeout=60, **kwargs) as ws:
             assert '"sessions"' in ws.recv(timeout=60)
@@ -224,7 +225,11 @@ def test_a_viser_port_refuses_direct_connections_and_the_relay_works(server):
     assert _refused_handshake(f"ws://{direct}/", subprotocols=[protocol], additional_headers=wrong) == 403
     # through the app's relay, with the session's token: viser's scene messages arrive
     with websockets.sync.client.connect(
-        f"{server.ws_url}/viewer/ws/{session.token}", subprotocols=[protocol], open_timeout=60, max_size=None
+        f"{server.ws_url}/viewer/ws/{session.token}",
+        subprotocols=[protocol],
+        open_timeout=60,
+        max_size=None,
+        additional_headers=server.ws_headers,
     ) as ws:
         assert isinstance(ws.recv(timeout=60), bytes)
 
@@ -248,6 +253,7 @@ def test_mrec_serve_takes_allowed_hosts_and_origins(tmp_path):
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     args = ["--allowed-host", "lab-pc", "--allowed-origin", "https://mrec.example"]
+    cookies = admin_session(load_settings(tmp_path / "d"))  # an admin's session in that data directory
     proc = subprocess.Popen(
         mrec_cmd("serve", "--port", str(port), "--workers", "0", "--data-dir", str(tmp_path / "d"), *args),
         cwd=REPO,
@@ -256,7 +262,7 @@ def test_mrec_serve_takes_allowed_hosts_and_origins(tmp_path):
         text=True,
     )
     try:
-        with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30) as c:
+        with httpx.Client(base_url=f"http://127.0.0.1:{port}", timeout=30, cookies=cookies) as c:
             for _ in range(1200):  # a guard against a hang, not a timing requirement
                 assert proc.poll() is None, proc.stderr.read()
                 try:

@@ -107,7 +107,9 @@ def test_us_letter_and_refusals(trip_dump):
     assert set(sizes) == {LETTER_PT}
     assert client.get(f"/api/dumps/{dump_id}/report.pdf", params={"paper": "a3"}).status_code == 422
     assert client.get("/api/dumps/999999/report.pdf").status_code == 404
-    assert client.get(f"/api/dumps/{dump_id}/report.pdf", params={"profile": "nope"}).status_code == 422
+    assert (
+        client.get(f"/api/dumps/{dump_id}/report.pdf", params={"profile": "nope"}).status_code == 422
+    )  # not one of the schema's names
 
 
 def test_cli_twice_gives_the_same_content_and_a_new_calibration_changes_its_block(trip_dump, tmp_path):

@@ -83,7 +83,7 @@ def test_a_picked_field_chart_draws_the_api_points_and_survives_a_reload(site, m
     page.screenshot(path=str(output_dir / "review-01-field-charts-1280x800.png"), full_page=True)
     page.reload()
     page.wait_for_function(
-        "window.mrec.recording && window.mrec.recording.fieldCharts.size === 2"
+        "() => window.mrec.recording && window.mrec.recording.fieldCharts.size === 2"
         " && [...window.mrec.recording.fieldCharts.values()].every((c) => c.u)"
     )
     assert page.evaluate("[...window.mrec.recording.fieldCharts.keys()]") == ["acc", "temp"]
@@ -114,7 +114,7 @@ def test_the_burst_chart_shows_the_bursts_samples_in_g_and_mps2(site, make_page,
     assert float(row.get_attribute("data-t")) == pytest.approx(t_trigger)
     row.click()
     view = page.locator("#bursts .burst-view")
-    page.wait_for_function("() => document.querySelector('#bursts .burst-view').dataset.state === 'shown'")
+    page.wait_for_function("() => document.querySelector('#bursts .burst-view')?.dataset.state === 'shown'")
     samples = c.get(f"/api/dumps/{rec['dump_id']}/bursts/{info['segment_index']}/{info['burst_index']}").json()
     data = page.evaluate("window.mrec.recording.burstChart.u.data")
     assert data[0] == samples["t_ms"]
@@ -141,7 +141,7 @@ def test_the_burst_chart_shows_the_bursts_samples_in_g_and_mps2(site, make_page,
         assert row.locator(".badge.sat").count() == 1
     page.screenshot(path=str(output_dir / "review-02-burst-g-1280x800.png"), full_page=True)
     # events close together (two shocks in one second here) keep their flags apart, each hoverable
-    page.wait_for_function("() => document.querySelector('#events').dataset.count !== undefined")
+    page.wait_for_function("() => document.querySelector('#events')?.dataset.count !== undefined")
     flags = [
         page.locator("#fig7 .event-mark .flag").nth(i).bounding_box()
         for i in range(page.locator("#fig7 .event-mark .flag").count())
@@ -157,7 +157,7 @@ def test_the_burst_chart_shows_the_bursts_samples_in_g_and_mps2(site, make_page,
             assert apart, (a, b)
     # m/s^2: the same samples times g0
     view.locator("input[value=mps2]").check()
-    page.wait_for_function("() => document.querySelector('#bursts .burst-host').dataset.unit === 'mps2'")
+    page.wait_for_function("() => document.querySelector('#bursts .burst-host')?.dataset.unit === 'mps2'")
     scaled = page.evaluate("window.mrec.recording.burstChart.u.data")
     k = xyz[2]
     for i in range(0, len(samples["t_ms"]), 23):
@@ -168,9 +168,9 @@ def test_the_burst_chart_shows_the_bursts_samples_in_g_and_mps2(site, make_page,
         or page.evaluate("window.mrec.recording.burstChart.u.axes[1].label") == "acceleration (m/s²)"
     )
     # the link opens the same burst
-    page.wait_for_function(f"location.hash.includes('burst={info['burst_index']}')")
+    page.wait_for_function(f"() => location.hash.includes('burst={info['burst_index']}')")
     page.reload()
-    page.wait_for_function("() => document.querySelector('#bursts .burst-view').dataset.state === 'shown'")
+    page.wait_for_function("() => document.querySelector('#bursts .burst-view')?.dataset.state === 'shown'")
     assert page.evaluate("window.mrec.recording.burstChart.u.data[0]") == samples["t_ms"]
     assert rp.outside_requests() == [] and rp.errors == []
 
@@ -208,7 +208,7 @@ def test_events_on_the_charts_match_the_api_and_a_click_replays_one_in_3d(site, 
     ev = next((e for e in placed if e["struck_face"]), placed[0])
     rp = make_page(1280, 800)
     page = open_recording(rp, site, rec_id)
-    page.wait_for_function(f"document.querySelector('#events').dataset.count === '{len(evs)}'")
+    page.wait_for_function(f"() => document.querySelector('#events')?.dataset.count === '{len(evs)}'")
     # ---- the flags: one per placed event on every time chart, at the API's times
     marks = page.evaluate("window.mrec.recording.group.marks.map((m) => [Number(m.id), m.t_s, m.letter])")
     assert sorted(m[0] for m in marks) == sorted(e["id"] for e in placed)
@@ -227,10 +227,11 @@ def test_events_on_the_charts_match_the_api_and_a_click_replays_one_in_3d(site, 
 
     # ---- click the flag: the charts zoom around it, the replay runs through it and rests on it
     flag.click()
-    page.wait_for_function(f"location.hash.includes('event={ev['id']}')")
+    page.wait_for_function(f"() => location.hash.includes('event={ev['id']}')")
     key = _key_time(ev)
     page.wait_for_function(
-        f"!window.mrec.recording.state.playing && Math.abs(window.mrec.recording.state.t - {key}) < 0.05", polling=100
+        f"() => !window.mrec.recording.state.playing && Math.abs(window.mrec.recording.state.t - {key}) < 0.05",
+        polling=100,
     )
     zoom = page.evaluate(
         "(() => { const u = window.mrec.recording.charts.roll; return [u.scales.x.min, u.scales.x.max]; })()"
@@ -253,7 +254,8 @@ def test_events_on_the_charts_match_the_api_and_a_click_replays_one_in_3d(site, 
     page2 = open_recording(rp2, site, rec_id, f"?event={other['id']}")
     k2 = _key_time(other)
     page2.wait_for_function(
-        f"!window.mrec.recording.state.playing && Math.abs(window.mrec.recording.state.t - {k2}) < 0.05", polling=100
+        f"() => !window.mrec.recording.state.playing && Math.abs(window.mrec.recording.state.t - {k2}) < 0.05",
+        polling=100,
     )
     s2 = _session_for(site["server"], rec_id)
     wait_until(
@@ -262,7 +264,8 @@ def test_events_on_the_charts_match_the_api_and_a_click_replays_one_in_3d(site, 
     # ---- and a row of the list selects its event too
     page2.locator(f'#events .event-go[data-event-id="{ev["id"]}"]').click()
     page2.wait_for_function(
-        f"!window.mrec.recording.state.playing && Math.abs(window.mrec.recording.state.t - {key}) < 0.05", polling=100
+        f"() => !window.mrec.recording.state.playing && Math.abs(window.mrec.recording.state.t - {key}) < 0.05",
+        polling=100,
     )
     assert rp.outside_requests() == [] and rp.errors == [] and rp2.errors == []
 

@@ -70,7 +70,7 @@ def test_a_share_link_opens_the_recording_read_only_without_an_account(server, c
     rp = make_page(1280, 800, signed_in=False)
     page = rp.page
     page.goto(link)
-    page.wait_for_function("window.mrec && window.mrec.recording && window.mrec.recording.id === %d" % rec_id)
+    page.wait_for_function("() => window.mrec && window.mrec.recording && window.mrec.recording.id === %d" % rec_id)
     assert "read-only" in page.locator("#who").inner_text()
     assert not page.locator("#upload-button").is_visible()
     assert page.evaluate("fetch('/api/boards/2002').then((r) => r.status)") == 404
