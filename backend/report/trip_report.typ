@@ -46,6 +46,8 @@
 
 #kv(c.summary_rows)
 
+#figure(image("map.svg", width: 100%, height: 8.5cm, fit: "contain"), caption: [The trip on the map: its GPS track, legs by line style, stops as circles, events numbered as in the event table.])
+
 == Profile thresholds
 #kv(c.profile_rows)
 
@@ -58,8 +60,6 @@
   )
 }
 
-== The trip on the map
-#figure(image("map.svg", width: 100%), caption: [The trip's GPS track; legs by line style, stops as circles, events numbered as in the event table.])
 
 #pagebreak()
 == Events
