@@ -122,3 +122,68 @@ def process_queue(settings) -> int:
         return w.run(once=True)
     finally:
         w.close()
+
+
+# --- sweeping every route (tests/backend/test_permissions.py, test_accounts.py) -----------------
+
+# A valid body or query for the endpoints that take one, so that validation (422) cannot answer
+# before the check under test (the permission check, the sign-in).
+ROUTE_BODIES = {
+    ("PATCH", "/api/boards/{serial}"): {"name": "x"},
+    ("PUT", "/api/boards/{serial}/calibration"): {},
+    ("POST", "/api/live/sessions"): {"port": "loop://"},
+    ("POST", "/api/live/sessions/{session_id}/stream"): {"rate_hz": 10},
+    ("POST", "/api/viewer/sessions"): {"recording_id": 1},
+    ("PUT", "/api/viewer/sessions/{token}/cursor"): {"t_s": 0.0},
+    ("PUT", "/api/viewer/sessions/{token}/highlight"): {"face": None},
+    ("PUT", "/api/events/{event_id}/review"): {"reviewed": True, "note": ""},
+    ("POST", "/api/session"): {"name": "admin", "password": "not the password"},
+    ("PUT", "/api/fleets/{fleet_id}/members/{name}"): {"role": "viewer"},
+    ("POST", "/api/tokens"): {"fleet_id": 1, "name": "station", "role": "viewer"},
+    ("POST", "/api/shares"): {"kind": "recording", "target_id": 1},
+}
+ROUTE_QUERIES = {("GET", "/api/boards/{serial}/calibrations/compare"): {"a": 1, "b": 2}}
+
+
+def all_routes(app) -> list:
+    """Every route of the app, through the routers it includes."""
+    out = []
+    for r in app.routes:
+        inner = getattr(r, "original_router", None)
+        out += all_routes(inner) if inner is not None else [r]
+    return out
+
+
+def route_url(path: str) -> str:
+    """A route's path with a value for each of its parameters."""
+    for name, value in {
+        "serial": "1001",
+        "dump_id": "1",
+        "recording_id": "1",
+        "job_id": "1",
+        "session_id": "s1",
+        "token": "t",
+        "segment_index": "0",
+        "burst_index": "0",
+        "event_id": "1",
+        "version": "1",
+        "fleet_id": "1",
+        "name": "admin",
+        "token_id": "1",
+        "share_id": "1",
+        "secret": "x" * 43,
+        "rest": "nothing/here",
+    }.items():
+        path = path.replace("{" + name + "}", value).replace("{" + name + ":path}", value)
+    return path
+
+
+def route_request(client, method: str, path: str, bodies: dict | None = None):
+    """One request to a route with a valid body or query where it takes one."""
+    bodies = ROUTE_BODIES if bodies is None else bodies
+    kwargs = {"json": bodies[(method, path)]} if (method, path) in bodies else {}
+    if (method, path) in ROUTE_QUERIES:
+        kwargs["params"] = ROUTE_QUERIES[(method, path)]
+    if (method, path) == ("POST", "/api/dumps"):
+        kwargs = {"files": {"file": ("d.bin", make_dump(serial=1001), "application/octet-stream")}}
+    return client.request(method, route_url(path), **kwargs)

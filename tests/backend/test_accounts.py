@@ -10,7 +10,7 @@ import sqlite3
 import httpx
 import pytest
 import websockets.sync.client
-from backend_testkit import make_dump, process_queue, upload
+from backend_testkit import ROUTE_BODIES, all_routes, make_dump, process_queue, route_request, route_url, upload
 from fastapi.routing import APIRoute, APIWebSocketRoute
 from server_testkit import ServerThread
 from starlette.routing import Mount
@@ -36,52 +36,7 @@ OPEN = {
     ("GET", "/share/{secret}"),
     ("GET", "/viewer/"),  # a static asset: viser's client page (its data comes over the refused WebSocket)
 }
-BODIES = {
-    ("PATCH", "/api/boards/{serial}"): {"name": "x"},
-    ("PUT", "/api/boards/{serial}/calibration"): {},
-    ("POST", "/api/live/sessions"): {"port": "loop://"},
-    ("POST", "/api/live/sessions/{session_id}/stream"): {"rate_hz": 10},
-    ("POST", "/api/viewer/sessions"): {"recording_id": 1},
-    ("PUT", "/api/viewer/sessions/{token}/cursor"): {"t_s": 0.0},
-    ("POST", "/api/session"): {"name": "admin", "password": "wrong password"},
-    ("PUT", "/api/fleets/{fleet_id}/members/{name}"): {"role": "viewer"},
-    ("POST", "/api/tokens"): {"fleet_id": 1, "name": "station", "role": "viewer"},
-    ("POST", "/api/shares"): {"kind": "recording", "target_id": 1},
-    ("PUT", "/api/viewer/sessions/{token}/highlight"): {"face": None},
-    ("PUT", "/api/events/{event_id}/review"): {"reviewed": True, "note": ""},
-}
-QUERIES = {("GET", "/api/boards/{serial}/calibrations/compare"): {"a": 1, "b": 2}}
-
-
-def _routes(app) -> list:
-    out = []
-    for r in app.routes:
-        inner = getattr(r, "original_router", None)
-        out += _routes(inner) if inner is not None else [r]
-    return out
-
-
-def _url(path: str) -> str:
-    for name, value in {
-        "serial": "1001",
-        "dump_id": "1",
-        "recording_id": "1",
-        "job_id": "1",
-        "session_id": "s1",
-        "token": "t",
-        "segment_index": "0",
-        "burst_index": "0",
-        "fleet_id": "1",
-        "name": "admin",
-        "token_id": "1",
-        "share_id": "1",
-        "secret": "x" * 43,
-        "event_id": "1",
-        "version": "1",
-        "rest": "nothing/here",
-    }.items():
-        path = path.replace("{" + name + "}", value).replace("{" + name + ":path}", value)
-    return path
+BODIES = {**ROUTE_BODIES, ("POST", "/api/session"): {"name": "admin", "password": "wrong password"}}
 
 
 def _user(application, name: str, fleet_id: int, role: str) -> dict[str, str]:
@@ -131,17 +86,12 @@ def test_every_route_without_credentials_is_refused_with_401(settings):
     """app.routes, the WebSockets too: without a session, token or share link each one is 401
     (a WebSocket closes with 4401), except sign-in, health, static files and share-link reads."""
     with ServerThread(settings, signed_in=False) as srv, httpx.Client(base_url=srv.url, timeout=60) as c:
-        routes = _routes(srv.app)
+        routes = all_routes(srv.app)
         http = [(m, r.path, r.name) for r in routes if isinstance(r, APIRoute) for m in sorted(r.methods - {"HEAD"})]
         assert len(http) >= 40
         checked = 0
         for method, path, name in http:
-            kwargs = {"json": BODIES[(method, path)]} if (method, path) in BODIES else {}
-            if (method, path) in QUERIES:
-                kwargs["params"] = QUERIES[(method, path)]
-            if (method, path) == ("POST", "/api/dumps"):
-                kwargs = {"files": {"file": ("d.bin", make_dump(serial=1001), "application/octet-stream")}}
-            r = c.request(method, _url(path), **kwargs)
+            r = route_request(c, method, path, BODIES)
             if name == "unrouted":  # the catch-alls (backend/app.py): nothing there, 404 or 405
                 assert r.status_code in (404, 405), (method, path, r.status_code)
             elif (method, path) in OPEN:
@@ -160,7 +110,7 @@ def test_every_route_without_credentials_is_refused_with_401(settings):
         sockets = [r.path for r in routes if isinstance(r, APIWebSocketRoute)]
         assert len(sockets) >= 3
         for path in sockets:
-            with websockets.sync.client.connect(srv.ws_url + _url(path), open_timeout=60) as ws:
+            with websockets.sync.client.connect(srv.ws_url + route_url(path), open_timeout=60) as ws:
                 with pytest.raises(websockets.exceptions.ConnectionClosed) as closed:
                     ws.recv(timeout=60)
             assert closed.value.rcvd.code == 4401, path

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 import websockets.sync.client
-from backend_testkit import make_dump
+from backend_testkit import all_routes, make_dump, route_request, route_url
 from fastapi.routing import APIRoute, APIWebSocketRoute
 from server_testkit import ServerThread
 from typer.testing import CliRunner
@@ -22,52 +22,6 @@ from backend.permissions import ACTIONS, Actor, Permissions, Resource, deny_all
 REPO = Path(__file__).resolve().parents[2]
 USECASES = REPO / "backend" / "usecases"
 
-# A valid body for the endpoints that take one, so that validation (422) cannot answer first.
-BODIES = {
-    ("PATCH", "/api/boards/{serial}"): {"name": "x"},
-    ("PUT", "/api/boards/{serial}/calibration"): {},
-    ("POST", "/api/live/sessions"): {"port": "loop://"},
-    ("POST", "/api/live/sessions/{session_id}/stream"): {"rate_hz": 10},
-    ("POST", "/api/viewer/sessions"): {"recording_id": 1},
-    ("PUT", "/api/viewer/sessions/{token}/cursor"): {"t_s": 0.0},
-    ("PUT", "/api/viewer/sessions/{token}/highlight"): {"face": None},
-    ("PUT", "/api/events/{event_id}/review"): {"reviewed": True, "note": ""},
-    ("POST", "/api/session"): {"name": "admin", "password": "not the password"},
-    ("PUT", "/api/fleets/{fleet_id}/members/{name}"): {"role": "viewer"},
-    ("POST", "/api/tokens"): {"fleet_id": 1, "name": "station", "role": "viewer"},
-    ("POST", "/api/shares"): {"kind": "recording", "target_id": 1},
-}
-QUERIES = {("GET", "/api/boards/{serial}/calibrations/compare"): {"a": 1, "b": 2}}
-
-
-def _routes(app) -> list:
-    """Every route of the app, through the routers it includes."""
-    out = []
-    for r in app.routes:
-        inner = getattr(r, "original_router", None)
-        out += _routes(inner) if inner is not None else [r]
-    return out
-
-
-def _url(path: str) -> str:
-    return (
-        path.replace("{serial}", "1001")
-        .replace("{dump_id}", "1")
-        .replace("{recording_id}", "1")
-        .replace("{job_id}", "1")
-        .replace("{session_id}", "s1")
-        .replace("{token}", "t")
-        .replace("{segment_index}", "0")
-        .replace("{burst_index}", "0")
-        .replace("{event_id}", "1")
-        .replace("{fleet_id}", "1")
-        .replace("{name}", "admin")
-        .replace("{token_id}", "1")
-        .replace("{share_id}", "1")
-        .replace("{secret}", "x" * 43)
-        .replace("{version}", "1")
-    )
-
 
 @pytest.fixture
 def denied(settings):
@@ -78,7 +32,7 @@ def denied(settings):
 def test_every_api_endpoint_refuses_with_a_deny_all_policy(denied, settings):
     routes = [
         (m, r.path)
-        for r in _routes(denied.app)
+        for r in all_routes(denied.app)
         if isinstance(r, APIRoute) and r.path.startswith("/api/") and r.include_in_schema
         for m in sorted(r.methods - {"HEAD"})
     ]
@@ -89,12 +43,7 @@ def test_every_api_endpoint_refuses_with_a_deny_all_policy(denied, settings):
     assert len(routes) >= 30, routes
     with denied.client() as c:  # signed in: the policy, not the missing session, refuses
         for method, path in routes:
-            kwargs = {"json": BODIES[(method, path)]} if (method, path) in BODIES else {}
-            if (method, path) in QUERIES:
-                kwargs["params"] = QUERIES[(method, path)]
-            if (method, path) == ("POST", "/api/dumps"):
-                kwargs = {"files": {"file": ("d.bin", make_dump(serial=1001), "application/octet-stream")}}
-            r = c.request(method, _url(path), **kwargs)
+            r = route_request(c, method, path)
             assert r.status_code == 403, (method, path, r.status_code, r.text)
             error = r.json()["error"]
             assert error["code"] == "forbidden" and error["action"] in ACTIONS, (method, path, error)
@@ -103,11 +52,11 @@ def test_every_api_endpoint_refuses_with_a_deny_all_policy(denied, settings):
 
 
 def test_every_websocket_closes_with_4403_when_refused(denied):
-    sockets = [r.path for r in _routes(denied.app) if isinstance(r, APIWebSocketRoute)]
+    sockets = [r.path for r in all_routes(denied.app) if isinstance(r, APIWebSocketRoute)]
     assert sorted(sockets) == ["/api/live/ws", "/api/viewer/sessions/{token}/cursor", "/viewer/ws/{token}"]
     for path in sockets:
         with websockets.sync.client.connect(
-            denied.ws_url + _url(path), open_timeout=60, additional_headers=denied.ws_headers
+            denied.ws_url + route_url(path), open_timeout=60, additional_headers=denied.ws_headers
         ) as ws:
             with pytest.raises(websockets.exceptions.ConnectionClosed) as closed:
                 ws.recv(timeout=60)
