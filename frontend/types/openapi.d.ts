@@ -375,7 +375,7 @@ export interface paths {
         /**
          * Roll Back
          * @description Make an earlier version current again (installed as a new version that says so); the
-         *     board's dumps are reprocessed with it.
+         *     board's dumps are reprocessed with it. 409 when that version is the current one.
          */
         post: operations["roll_back_api_boards__serial__calibrations__version__roll_back_post"];
         delete?: never;
@@ -4968,6 +4968,15 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorResponse"];
                 };
             };
+            /** @description Conflict */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
             /** @description Unprocessable Entity */
             422: {
                 headers: {
@@ -6456,7 +6465,7 @@ export interface operations {
                 /** @description A4 or US Letter */
                 paper?: "a4" | "letter";
                 /** @description judge by this event profile (default: the board's) */
-                profile?: string | null;
+                profile?: ("fragile" | "standard" | "robust") | null;
             };
             header?: never;
             path: {
