@@ -129,13 +129,15 @@ def _fuse_peak_rss_kb(src: Path, out: Path) -> int:
     return int(res.stderr.rsplit("peak_rss_kb", 1)[1].split()[0])
 
 
-def test_memory_stays_flat_from_200k_to_1m_rows(tmp_path):
+def test_memory_stays_flat_from_100k_to_500k_rows(tmp_path):
+    """Five times the rows (2 and 8 chunks of 65,536): the same peak. A million rows is in
+    benchmarks/fuse_csv_stream.py (297 MB against 296 MB at 200k); here the suite's time counts."""
     sizes = {}
     # the first run after a change to fusion/ compiles the filter (hundreds of MB for a moment):
     # a small file before each, so both measured runs load the compiled code alike
     warm_src, warm_out = tmp_path / "warm.csv", tmp_path / "warm-result.csv"
     write_level_board_csv(warm_src, 1_000)
-    for rows in (200_000, 1_000_000):
+    for rows in (100_000, 500_000):
         _fuse_peak_rss_kb(warm_src, warm_out)
         src, out = tmp_path / f"s{rows}.csv", tmp_path / f"r{rows}.csv"
         write_level_board_csv(src, rows)
@@ -146,8 +148,8 @@ def test_memory_stays_flat_from_200k_to_1m_rows(tmp_path):
         src.unlink()
         out.unlink()
     # five times the rows: the peak moves by a few percent at most, where the whole-file path
-    # grew by about 1.1 kB a row (1 GB more at a million rows)
-    assert sizes[1_000_000] < 1.15 * sizes[200_000], sizes
+    # grew by about 1.1 kB a row (440 MB more at 500k rows)
+    assert sizes[500_000] < 1.15 * sizes[100_000], sizes
 
 
 def test_a_refused_row_leaves_no_result_and_names_its_line(tmp_path):
