@@ -16,7 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-G0_MPS2 = 9.80665
+from transport.model import G0_MPS2
+
 MODE_STYLE = {  # leg mode -> (colour, line style); the style alone tells them apart in grey print
     "road": ("#1f5fa8", "-"),
     "ship": ("#0f7d6e", (0, (6, 2))),

@@ -20,6 +20,7 @@ from backend.permissions import Actor, Resource
 from backend.usecases import trips
 from backend.usecases.bursts import dump_bursts
 from backend.usecases.context import App
+from transport.orientation import tilt_deg
 
 SERIES_POINTS = 4000  # per recording: a printed chart has about 1,500 dots across
 
@@ -29,11 +30,6 @@ def _mrec_version() -> str:
         return metadata.version("mrec")
     except metadata.PackageNotFoundError:
         return "unknown"
-
-
-def _tilt_deg(roll_deg: np.ndarray, pitch_deg: np.ndarray) -> np.ndarray:
-    r, p = np.deg2rad(roll_deg), np.deg2rad(pitch_deg)
-    return np.rad2deg(np.arccos(np.clip(np.cos(r) * np.cos(p), -1.0, 1.0)))
 
 
 def _series(app: App, actor: Actor, view: trips.TripView):
@@ -71,7 +67,7 @@ def _series(app: App, actor: Actor, view: trips.TripView):
     idx = np.clip(np.searchsorted(starts, t, side="right") - 1, 0, max(len(legs) - 1, 0))
     modes = [legs[i].mode for i in idx] if legs else ["road"] * t.size
     return TripSeries(
-        t, col["speed_mps"], _tilt_deg(col["roll_deg"], col["pitch_deg"]), col["lat_deg"], col["lon_deg"], modes
+        t, col["speed_mps"], tilt_deg(col["roll_deg"], col["pitch_deg"]), col["lat_deg"], col["lon_deg"], modes
     )
 
 
