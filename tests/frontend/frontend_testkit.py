@@ -123,3 +123,10 @@ def run_async(make_coro):
     if "error" in out:
         raise out["error"]
     return out.get("value")
+
+
+def storage_box_image() -> bytes:
+    """The simulator's storage box, shortened (11 segments with a drop, knocks and a tilt)."""
+    from simulator import simulate
+
+    return simulate("storage-box", seed=1, duration_scale=0.05).image()

@@ -13,17 +13,11 @@ import re
 
 import numpy as np
 import pytest
-from frontend_testkit import upload, wait_job
+from frontend_testkit import storage_box_image, upload, wait_job
 
 pytestmark = pytest.mark.browser
 
 STEPS_S = [0.1, 0.2, 0.5, 1, 2, 5, 10, 15, 30, 60, 120, 300, 600, 900, 1800, 3600, 7200, 10800, 21600, 43200, 86400]
-
-
-def storage_box_image() -> bytes:
-    from simulator import simulate
-
-    return simulate("storage-box", seed=1, duration_scale=0.05).image()
 
 
 def damaged_image() -> bytes:

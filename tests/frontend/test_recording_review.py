@@ -10,17 +10,11 @@ from __future__ import annotations
 import math
 
 import pytest
-from frontend_testkit import upload, wait_job, wait_until
+from frontend_testkit import storage_box_image, upload, wait_job, wait_until
 
 pytestmark = pytest.mark.browser
 
 G0_MPS2 = 9.80665
-
-
-def storage_box_image() -> bytes:
-    from simulator import simulate
-
-    return simulate("storage-box", seed=1, duration_scale=0.05).image()
 
 
 @pytest.fixture(scope="module")

@@ -8,17 +8,11 @@ a reload, and the fleet page shows the event counts by severity."""
 from __future__ import annotations
 
 import pytest
-from frontend_testkit import upload, wait_job
+from frontend_testkit import storage_box_image, upload, wait_job
 
 pytestmark = pytest.mark.browser
 
 SEVERITY_ORDER = {"high": 3, "medium": 2, "low": 1}
-
-
-def storage_box_image() -> bytes:
-    from simulator import simulate
-
-    return simulate("storage-box", seed=1, duration_scale=0.05).image()
 
 
 @pytest.fixture(scope="module")
