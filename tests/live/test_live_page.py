@@ -16,6 +16,7 @@ from urllib.parse import urlparse
 import pytest
 from browser_checks import AXIS_LABELS, HEADING_TALLEST_COLUMN, NEXT_FRAMES, SERIES_COLOURS, VISER_PANEL_HEIGHT
 from live_testkit import wait_until
+from playwright.sync_api import expect
 
 REPO = Path(__file__).resolve().parents[2]
 OUT = REPO / "test-output"
@@ -85,7 +86,8 @@ def _viser_panel_minimised(page) -> None:
 def test_live_route_streams_and_draws_like_the_recording_page(page, server, client, board):
     page.goto(f"{server.url}/live.html")  # the old address (bookmarks) lands on the route
     page.wait_for_url(re.compile(r"/#/live$"))
-    assert page.locator('nav a[data-nav="live"]').get_attribute("aria-current") == "page"
+    # the route runs after the hash settles, so wait for it rather than read once
+    expect(page.locator('nav a[data-nav="live"]')).to_have_attribute("aria-current", "page")
     page.evaluate("window.__sameDocument = true")  # gone if anything reloads the page
 
     _connect(page, board.port_path)
