@@ -52,6 +52,14 @@ const picker = /** @type {HTMLInputElement} */ (document.getElementById("file-pi
 /** @type {AppContext} */
 const appContext = { openPicker: () => picker.click() };
 
+/** A failed page with "Try again"; the handler is attached here, never inline (the CSP refuses
+ * inline handlers). */
+function showFailure(title, err, fleetLink) {
+  main.innerHTML = `<div class="empty"><h2>${esc(title)}</h2><p>${esc(err.message)}</p>
+    <div class="actions"><button type="button" class="try-again">Try again</button>${fleetLink ? ' <a href="#/">Fleet overview</a>' : ""}</div></div>`;
+  main.querySelector(".try-again")?.addEventListener("click", () => location.reload());
+}
+
 async function route() {
   const { path, params } = parseHash();
   if (current && current.path === path) {
@@ -83,8 +91,7 @@ async function route() {
     else view.dispose(); // people navigated on while it loaded
   } catch (err) {
     console.error(err);
-    main.innerHTML = `<div class="empty"><h2>This page could not be shown</h2><p>${esc(err.message)}</p>
-      <div class="actions"><button type="button" onclick="location.reload()">Try again</button> <a href="#/">Fleet overview</a></div></div>`;
+    showFailure("This page could not be shown", err, true);
   }
 }
 
@@ -169,8 +176,7 @@ api.session().then(
     route();
   },
   (err) => {
-    main.innerHTML = `<div class="empty"><h2>The server did not answer</h2><p>${esc(err.message)}</p>
-      <div class="actions"><button type="button" onclick="location.reload()">Try again</button></div></div>`;
+    showFailure("The server did not answer", err, false);
   },
 );
 

@@ -196,3 +196,19 @@ def test_the_dashboard_live_page_and_3d_view_run_under_their_csp(server, client,
     refused = [m for m in console if "Content Security Policy" in m or "Refused to" in m]
     assert violations == [] and refused == [], (violations, refused)
     assert rp.errors == [], rp.errors
+
+
+def test_a_failed_page_offers_try_again_under_the_csp(server, make_page):
+    """The shell's failure panels ("The server did not answer") had an inline onclick, which the
+    CSP refuses: the button did nothing, and Firefox logged a violation when a navigation cut the
+    session request. Their handlers are attached from the script."""
+    rp = make_page()
+    page = rp.page
+    page.context.add_init_script(CSP_WATCH)
+    page.route("**/api/session", lambda route: route.abort())
+    page.goto(server.url + "/")
+    page.get_by_role("heading", name="The server did not answer").wait_for()
+    page.unroute("**/api/session")
+    page.get_by_role("button", name="Try again").click()
+    page.get_by_role("heading", name="Boards").wait_for()  # the reload signed in and drew the fleet
+    assert page.evaluate("window.__csp") == []
