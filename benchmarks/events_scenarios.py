@@ -5,7 +5,11 @@ events), so that every event has a known truth:
   1-20 g, tilts of 25-80 deg, tip-overs onto a side (left lying while the board idles),
   upside-down, carrying, a short truck ride with bumps;
 - `long-haul`: hours of truck, ship and carrying with nothing but the road's bumps and the
-  sea's rolling, for the false events per ten hours of transport.
+  sea's rolling, for the false events per ten hours of transport;
+- `rough-road`: made to break the burst detectors: a truck on a rough road with many bumps up
+  to 10 cm (some throw the box off the bed: |a| under 0.35 g for 0.1 s, a drop's free fall to a
+  naive test) and one real 0.3 m drop at a stop among them; then a forklift day of light knocks
+  (below 1.5 g, under every profile's shock limit) and one real knock of about 8 g.
 
 `register()` adds them to the simulator's scenario table for this process only (the simulator
 itself is not changed), so `simulator.simulate("handling-yard", ...)` runs them through the
@@ -197,6 +201,53 @@ def long_haul(seed: int, scale: float) -> ScenarioSpec:
     return ScenarioSpec("long-haul", mb.build())
 
 
+def _bumps(mb: MotionBuilder, rng, t0: float, t1: float, n: int, height_m: tuple, dur_s: tuple) -> None:
+    tv, vv = np.asarray(mb.speed_log_t), np.asarray(mb.speed_log_v)
+    moving = tv[(tv > t0 + 20) & (tv < t1 - 20) & (vv > 6.0)]
+    for tb in np.sort(rng.choice(moving, n, replace=False)) if moving.size > n else []:
+        mb.add(
+            Bump(
+                tb,
+                tb + rng.uniform(*dur_s),
+                name="bump",
+                height_m=rng.uniform(*height_m),
+                pitch_deg=rng.uniform(0.8, 2.5),
+                roll_deg=rng.uniform(-1.5, 1.5),
+            )
+        )
+
+
+def rough_road(seed: int, scale: float) -> ScenarioSpec:
+    """A rough road's bumps with a real drop among them, then a forklift day's knocks with one shock."""
+    rng = np.random.default_rng([seed, 203])
+    mb = MotionBuilder(*TAIYUAN, _utc_ms(2026, 7, 3, 2, 0, 0, 750), rng, heading_deg=30.0, temp_c=18.0)
+    mb.still(120.0, "power-on at the depot")
+    for leg in range(2):
+        t0 = mb.now
+        here = mb.position[:2]
+        sign = 1.0 if leg == 0 else -1.0
+        route = [here + sign * np.array(p) for p in [(800.0, 300.0), (2000.0, -400.0), (3200.0, 600.0), (4200.0, 0.0)]]
+        mb.route(route, TRUCK, 12.0, stops=[(0.5, 20)], name="trucked on a rough road")
+        _bumps(mb, rng, t0, mb.now, max(4, int(round(30 * scale))), (0.02, 0.10), (0.2, 0.6))
+        mb.still(90.0, "unloading stop")
+        if leg == 0:
+            h = float(rng.uniform(0.28, 0.32))
+            d = mb.add(Drop.at(mb.now, height_m=h, impact_s=float(rng.uniform(0.01, 0.04))), f"dropped from {h:.2f} m")
+            mb.still(d.t1 - mb.now + 60.0, "standing after the drop")
+    # the forklift day: light knocks at the dock (0.2-1.25 g) and one real knock
+    n_knocks = max(4, int(round(14 * scale)))
+    real = int(rng.integers(0, n_knocks))
+    for i in range(n_knocks):
+        mb.still(float(rng.uniform(20.0, 45.0)), "standing at the dock")
+        ang = float(rng.uniform(0, 2 * np.pi))
+        amp, dur = (0.015, 0.06) if i == real else (float(rng.uniform(0.002, 0.005)), float(rng.uniform(0.09, 0.15)))
+        t = mb.now + 1.0
+        mb.add(Knock(t, t + dur, name="knock", east_m=amp * np.cos(ang), north_m=amp * np.sin(ang), yaw_deg=0.5))
+        mb.still(3.0)
+    mb.still(150.0, "standing")
+    return ScenarioSpec("rough-road", mb.build())
+
+
 BENCH_SCENARIOS = {
     "handling-yard": (
         handling_yard,
@@ -204,6 +255,11 @@ BENCH_SCENARIOS = {
         "tip-overs, upside-down, carrying, bumps",
     ),
     "long-haul": (long_haul, "hours of truck, ship and carrying with only bumps and waves (false-event rate)"),
+    "rough-road": (
+        rough_road,
+        "a rough road's bumps (up to 10 cm) with a real 0.3 m drop among them, then a forklift day of "
+        "light knocks with one real shock",
+    ),
 }
 
 

@@ -64,7 +64,10 @@ class ShockConfig:
     crossing_g: float = 0.5  # release and impact are timed where |a| crosses this
     free_fall_min_s: float = 0.08
     free_fall_merge_s: float = 0.01
-    impact_within_s: float = 0.1  # the impact pulse starts this soon after the free fall ends
+    # an impact rises from free fall past the impact level within this (a contact stops the box in
+    # tens of ms; a vehicle's heave returns the 1 g over a quarter of its period, 60 ms and more)
+    impact_within_s: float = 0.03
+    launch_s: float = 0.3  # the vertical velocity at release is integrated over this much before it
     settle_s: float = 1.5  # the attitude after a drop is taken this long after the impact
 
     def as_dict(self) -> dict:
@@ -215,8 +218,14 @@ def analyse_window(w: AccelWindow, ctx: Context, cfg: ShockConfig = ShockConfig(
         if t_imp - t_rel >= cfg.free_fall_min_s and r0 > 0:
             falls.append((r0, r1, t_rel, t_imp))
 
-    hot = ((dn_det > cfg.detect_g) | w.saturated.any(axis=1)) & (an_det > cfg.crossing_g)
-    pulses = merge_runs(runs(hot), int(round(cfg.merge_s * fs)))
+    # a clipped axis reads the range, below the truth: the dynamic acceleration computed from it is
+    # a lower bound, and a pulse is a shock only where that bound passes detect_g (the ADIS16209's
+    # +1.7 g on the vertical axis is 0.7 g of dynamic acceleration at least: a truck's heave reaches
+    # it). A fall's impact is any pulse past detect_g or at the range (the fall says what it was).
+    over = an_det > cfg.crossing_g
+    merge = int(round(cfg.merge_s * fs))
+    pulses = merge_runs(runs((dn_det > cfg.detect_g) & over), merge)
+    impacts = merge_runs(runs(((dn_det > cfg.detect_g) | w.saturated.any(axis=1)) & over), merge)
     pad = max(2, int(round(0.002 * fs)))
     # the velocity is integrated over a few time constants of its low-pass either side of the
     # pulse (never into the neighbouring pulses): a short span cuts the filtered step short
@@ -225,19 +234,27 @@ def analyse_window(w: AccelWindow, ctx: Context, cfg: ShockConfig = ShockConfig(
     ends = [p[1] for p in pulses[:-1]] + [a.shape[0]] if pulses else []
     shocks: list[Shock] = []
     drops: list[Drop] = []
-    used = set()
+    impact_spans: list[tuple[int, int]] = []
+    up = ctx.gravity_body(w.t_s)
+    up = up / np.maximum(np.linalg.norm(up, axis=1, keepdims=True), 1e-9)
+    dyn_up = np.einsum("ij,ij->i", dyn, up)  # m/s^2, positive upward
     for r0, r1, t_rel, t_imp in falls:
-        cand = [(i, p) for i, p in enumerate(pulses) if p[0] >= r1 - pad and w.t_s[p[0]] - t_imp <= cfg.impact_within_s]
+        cand = [(p0, p1) for p0, p1 in impacts if p0 >= r1 - pad and w.t_s[p0] - t_imp <= cfg.impact_within_s]
         if not cand:
-            continue
-        i, (p0, p1) = cand[0]
-        used.add(i)
+            continue  # no impact ends the fall: a vehicle's heave, or |a| that sagged and recovered
+        p0, p1 = cand[0]
+        nxt = [q0 for q0, _ in impacts if q0 >= p1]
         end = min(a.shape[0], p1 + pad)
-        pl = _analyse_pulse(
-            w, dyn, an, p0, p1, r1, min(p1 + vpad, bounds[i + 1] if i + 1 < len(pulses) else a.shape[0]), cfg
-        )
+        pl = _analyse_pulse(w, dyn, an, p0, p1, r1, min(p1 + vpad, nxt[0] if nxt else a.shape[0]), cfg)
         t_ff = t_imp - t_rel
-        v_i = g * t_ff
+        # g t^2 / 2 holds for a release at rest; a box thrown up by a bump or a hand left upward at
+        # v0, so it strikes at g t - v0: the height reported is the one that strikes as fast (v^2 / 2g)
+        l0 = max(0, r0 - int(round(cfg.launch_s * fs)))
+        v0 = float(dyn_up[l0:r0].sum() / fs)
+        v_i = max(0.0, g * t_ff - max(v0, 0.0))
+        if 0.5 * v_i * v_i / g < 0.5 * g * cfg.free_fall_min_s**2:
+            continue  # it lands slower than a free fall of free_fall_min_s: no drop
+        impact_spans.append((r1, end))
         saturated = pl.saturated_ms > 0
         if saturated:
             stroke = v_i * (pl.duration_ms / 1000.0) / 2.0
@@ -247,7 +264,7 @@ def analyse_window(w: AccelWindow, ctx: Context, cfg: ShockConfig = ShockConfig(
             stop = np.flatnonzero(vd <= 0.0)
             vd = vd[: stop[0]] if stop.size else vd
             stroke = float(np.clip(vd, 0.0, None).sum() / fs)
-        h_fall = 0.5 * g * t_ff * t_ff + stroke
+        h_fall = 0.5 * v_i * v_i / g + stroke
         h_dv = pl.dv_mps**2 / (2.0 * g)
         quality = _quality(saturated, int(round(t_ff * fs)), cfg)
         before = _orientation(ctx, t_rel - 0.3)
@@ -278,8 +295,8 @@ def analyse_window(w: AccelWindow, ctx: Context, cfg: ShockConfig = ShockConfig(
             )
         )
     for i, (p0, p1) in enumerate(pulses):
-        if i in used:
-            continue
+        if any(p0 < b and p1 > a for a, b in impact_spans):
+            continue  # a drop's impact, reported with the drop
         start = max(ends[i - 1] if i > 0 else 0, p0 - vpad)
         # never integrate through a preceding free fall (its -g is not part of this pulse)
         for r0, r1, _, _ in falls:

@@ -25,7 +25,7 @@ def test_half_sine_shock_is_measured():
 
 def test_saturated_shock_is_a_lower_bound_never_a_peak():
     lg = Logger(2.0, 1000.0)
-    lg.half_sine(1.0, 0.010, 8.0, direction=(0.0, 0.0, 1.0))
+    lg.half_sine(1.0, 0.010, 8.0, direction=(1.0, 0.0, 0.0))  # a knock from the side, clipped on X
     (s,) = analyse_window(lg.window(range_g=1.7), at_rest_context()).shocks
     assert s.quality == "saturated" and s.lower_bound
     assert s.label == ">= 1.7 g (saturated)"
