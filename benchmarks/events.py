@@ -4,9 +4,10 @@ Method (results in docs/benchmarks/events.md):
 - Simulated trips (simulator.simulate: the board's records, triggers and segments at 5 Hz),
   fused per segment as a dump is (fusion.pipeline.fuse_segment), detected once, matched to the
   truth of benchmarks/events_truth.py: storage-box (the paper's trip), handling-yard (many
-  events), long-haul (hours of truck, ship and carrying), aircraft, car-figure8.
+  events), long-haul (hours of truck, ship and carrying), aircraft, car-figure8, rough-road (made
+  to break the burst detectors: bumps that throw the box, a real drop among them, light knocks).
 - Held-out seeds: the thresholds were chosen looking at TUNE (storage-box 0, handling-yard 1,
-  long-haul 0, aircraft 1, car-figure8 1); the figures are reported on REPORT, seeds never looked
+  long-haul 0, aircraft 1, car-figure8 1, rough-road 0 and 1); the figures are reported on REPORT, seeds never looked
   at while choosing.
 - High rate: the same trips' events as a shock logger's CSV would hold them (12 s around each
   drop and shock from the simulator's physics at 1 kHz and 5 kHz, with a +-200 g part's noise),
@@ -56,7 +57,15 @@ from transport.sources import segment_from_samples, segments_from_dump  # noqa: 
 
 MATCH_S = 1.5
 G0 = 9.80665
-TUNE = [("storage-box", 0), ("handling-yard", 1), ("long-haul", 0), ("aircraft", 1), ("car-figure8", 1)]
+TUNE = [
+    ("storage-box", 0),
+    ("handling-yard", 1),
+    ("long-haul", 0),
+    ("aircraft", 1),
+    ("car-figure8", 1),
+    ("rough-road", 0),
+    ("rough-road", 1),
+]
 REPORT = [
     ("storage-box", 2),
     ("storage-box", 3),
@@ -67,6 +76,8 @@ REPORT = [
     ("long-haul", 1),
     ("aircraft", 2),
     ("car-figure8", 2),
+    ("rough-road", 2),
+    ("rough-road", 3),
 ]
 QUICK = [("handling-yard", 2), ("aircraft", 2), ("car-figure8", 2)]
 NO_NAMES = DetectionConfig(place_names=False)

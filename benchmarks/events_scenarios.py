@@ -204,7 +204,9 @@ def long_haul(seed: int, scale: float) -> ScenarioSpec:
 def _bumps(mb: MotionBuilder, rng, t0: float, t1: float, n: int, height_m: tuple, dur_s: tuple) -> None:
     tv, vv = np.asarray(mb.speed_log_t), np.asarray(mb.speed_log_v)
     moving = tv[(tv > t0 + 20) & (tv < t1 - 20) & (vv > 6.0)]
-    for tb in np.sort(rng.choice(moving, n, replace=False)) if moving.size > n else []:
+    times = np.sort(rng.choice(moving, n, replace=False)) if moving.size > n else np.zeros(0)
+    keep = times[np.concatenate([[True], np.diff(times) > 3.0])] if times.size else times  # one bump at a time
+    for tb in keep:
         mb.add(
             Bump(
                 tb,

@@ -53,7 +53,9 @@ class ShockConfig:
     detect_g: float = 1.5  # |a - g| above this (or a saturated sample) is part of a pulse
     ringing_fc: float = 0.25  # x the sample rate: a pulse with most of its energy above this rings
     max_ringing: float = 0.5
-    merge_s: float = 0.02
+    merge_s: float = (
+        0.1  # a knock's push and its return, a shock and its rebound: one event (half a 5 Hz cushion period)
+    )
     max_duration_s: float = 1.0  # longer above detect_g is a sustained acceleration (a lift, braking), not a shock
     min_dv_mps: float = 0.3
     min_samples: int = 5  # samples across a pulse for its figures to count as measured (peak within 4.9 %)
@@ -67,6 +69,8 @@ class ShockConfig:
     # an impact rises from free fall past the impact level within this (a contact stops the box in
     # tens of ms; a vehicle's heave returns the 1 g over a quarter of its period, 60 ms and more)
     impact_within_s: float = 0.03
+    impact_g: float = 1.5  # |a| above this (or a clipped axis) is a fall's impact, the contact
+    impact_merge_s: float = 0.01
     launch_s: float = 0.3  # the vertical velocity at release is integrated over this much before it
     settle_s: float = 1.5  # the attitude after a drop is taken this long after the impact
 
@@ -221,11 +225,13 @@ def analyse_window(w: AccelWindow, ctx: Context, cfg: ShockConfig = ShockConfig(
     # a clipped axis reads the range, below the truth: the dynamic acceleration computed from it is
     # a lower bound, and a pulse is a shock only where that bound passes detect_g (the ADIS16209's
     # +1.7 g on the vertical axis is 0.7 g of dynamic acceleration at least: a truck's heave reaches
-    # it). A fall's impact is any pulse past detect_g or at the range (the fall says what it was).
+    # it).
     over = an_det > cfg.crossing_g
     merge = int(round(cfg.merge_s * fs))
     pulses = merge_runs(runs((dn_det > cfg.detect_g) & over), merge)
-    impacts = merge_runs(runs(((dn_det > cfg.detect_g) | w.saturated.any(axis=1)) & over), merge)
+    # The impact is found on |a| itself: the attitude the dynamic part needs is least known right
+    # after a drop (the box lands on another face), and the contact is where |a| is high.
+    impacts = merge_runs(runs((an_det > cfg.impact_g) | w.saturated.any(axis=1)), int(round(cfg.impact_merge_s * fs)))
     pad = max(2, int(round(0.002 * fs)))
     # the velocity is integrated over a few time constants of its low-pass either side of the
     # pulse (never into the neighbouring pulses): a short span cuts the filtered step short
@@ -250,6 +256,8 @@ def analyse_window(w: AccelWindow, ctx: Context, cfg: ShockConfig = ShockConfig(
         # g t^2 / 2 holds for a release at rest; a box thrown up by a bump or a hand left upward at
         # v0, so it strikes at g t - v0: the height reported is the one that strikes as fast (v^2 / 2g)
         l0 = max(0, r0 - int(round(cfg.launch_s * fs)))
+        if w.saturated[l0:r0].any() or (dn_det[l0:r0] > cfg.detect_g).any():
+            continue  # struck just before: the flight after a shock or a bounce (the pulse is the event)
         v0 = float(dyn_up[l0:r0].sum() / fs)
         v_i = max(0.0, g * t_ff - max(v0, 0.0))
         if 0.5 * v_i * v_i / g < 0.5 * g * cfg.free_fall_min_s**2:
