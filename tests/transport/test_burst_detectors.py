@@ -1,0 +1,89 @@
+"""The burst detectors against what broke them on format-2 dumps: a truck's bumps read as drops,
+light knocks that clip the standard board's +-1.7 g read as shocks, a real drop among bumps.
+
+The windows are what the standard board's burst holds: 200 Hz, clipped at 1.7 g per axis.
+"""
+
+import numpy as np
+import pytest
+from transport_testkit import G, Logger, at_rest_context
+
+from transport.shocks import analyse_window
+
+RATE_HZ = 200.0  # the ADIS16209 burst rate (simulator/bursts.py ADIS_WINDOW)
+RANGE_G = 1.7
+
+
+def heave(lg: Logger, t0_s: float, period_s: float, peak_g: float) -> None:
+    """A road bump under the box: the bed's raised-cosine heave, vertical acceleration
+    peak_g cos(2 pi tau) (up first, then down faster than g when peak_g > 1: the box leaves the bed)."""
+    sel = (lg.t_s >= t0_s) & (lg.t_s < t0_s + period_s)
+    lg.acc[sel, 2] += peak_g * G * np.cos(2 * np.pi * (lg.t_s[sel] - t0_s) / period_s)
+
+
+def knock(lg: Logger, t0_s: float, duration_s: float, peak_g: float, direction) -> None:
+    """A knock that jolts the box and back (displacement raised cosine: push, return, push)."""
+    u = np.asarray(direction, float) / np.linalg.norm(direction)
+    sel = (lg.t_s >= t0_s) & (lg.t_s < t0_s + duration_s)
+    lg.acc[sel] += np.outer(peak_g * G * np.cos(2 * np.pi * (lg.t_s[sel] - t0_s) / duration_s), u)
+
+
+@pytest.mark.parametrize("period_s, peak_g", [(0.3, 1.1), (0.35, 1.2), (0.5, 1.05), (0.45, 1.15)])
+def test_a_truck_bump_burst_is_not_a_drop(period_s, peak_g):
+    lg = Logger(0.8, RATE_HZ)
+    heave(lg, 0.15, period_s, peak_g)
+    w = lg.window(range_g=RANGE_G, source="burst")
+    assert (np.linalg.norm(w.acc_mps2, axis=1) < 0.35 * G).sum() >= 0.08 * RATE_HZ  # passes a naive free-fall test
+    assert w.saturated.any()  # and clips the vertical axis on the way up
+    found = analyse_window(w, at_rest_context())
+    assert found.drops == []
+    assert found.shocks == []  # 1.1-1.4 g of heave: below the 1.5 g of a shock
+
+
+@pytest.mark.parametrize("peak_g", [1.0, 1.1, 1.2])
+def test_a_light_knock_that_clips_is_not_a_shock(peak_g):
+    """A forklift's knock from below at 45 deg: the vertical axis passes 1.7 g and clips, but the
+    dynamic acceleration it shows is at most 1.2 g (under every profile's limit, and the 1.5 g of a shock)."""
+    lg = Logger(0.8, RATE_HZ)
+    knock(lg, 0.2, 0.1, peak_g, direction=(1.0, 0.0, 1.0))
+    w = lg.window(range_g=RANGE_G, source="burst")
+    assert w.saturated[:, 2].any()
+    assert analyse_window(w, at_rest_context()).shocks == []
+
+
+def test_a_hard_knock_that_clips_is_a_saturated_shock():
+    lg = Logger(0.8, RATE_HZ)
+    knock(lg, 0.2, 0.06, 8.0, direction=(1.0, 0.0, 0.0))
+    (s,) = analyse_window(lg.window(range_g=RANGE_G, source="burst"), at_rest_context()).shocks
+    assert s.quality == "saturated" and s.lower_bound
+    assert s.t_s == pytest.approx(0.2, abs=0.01)
+
+
+def test_a_real_drop_among_bumps_is_found_with_its_height():
+    lg = Logger(3.0, RATE_HZ)
+    heave(lg, 0.3, 0.35, 1.2)
+    heave(lg, 0.8, 0.3, 1.1)
+    t_imp = lg.free_fall(1.5, 0.3, impact_s=0.02)
+    heave(lg, 2.2, 0.4, 1.15)
+    found = analyse_window(lg.window(range_g=RANGE_G, source="burst"), at_rest_context())
+    (d,) = found.drops
+    assert d.t_s == pytest.approx(1.5, abs=0.01)
+    assert d.t_impact_s == pytest.approx(t_imp, abs=0.01)
+    assert d.height_m == pytest.approx(0.3, rel=0.10)
+    assert d.impact_lower_bound  # the impact clipped: its figures are bounds
+    assert found.shocks == []
+
+
+def test_a_drop_thrown_up_strikes_as_from_its_apex():
+    """Thrown up at 1 m/s and caught by the floor it left: 0.2 s of free fall, but it strikes at
+    1 m/s, as a drop from 5 cm; g t^2 / 2 would say 20 cm."""
+    lg = Logger(1.5, 1000.0)
+    sel = (lg.t_s >= 0.4) & (lg.t_s < 0.5)
+    lg.acc[sel, 2] += 1.0 / 0.1  # 1 m/s upward over 0.1 s (about 1 g more)
+    t_ff = 2 * 1.0 / G
+    lg.free_fall(0.5, 0.5 * G * t_ff**2, impact_s=0.01)
+    sel = (lg.t_s >= 0.5 + t_ff) & (lg.t_s < 0.5 + t_ff + 0.01)
+    lg.acc[sel, 2] -= 1.0 * np.pi / (2 * 0.01) * np.sin(np.pi * (lg.t_s[sel] - 0.5 - t_ff) / 0.01)  # strikes at 1 m/s
+    (d,) = analyse_window(lg.window(), at_rest_context()).drops
+    assert d.fall_time_s == pytest.approx(t_ff, abs=0.01)
+    assert d.height_m == pytest.approx(1.0**2 / (2 * G), abs=0.02)
