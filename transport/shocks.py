@@ -26,9 +26,11 @@ its range (the standard board's ADIS16209: +-1.7 g) the figures are "saturated":
 reported as ">= range", the velocity change from the clipped signal is a lower bound, the
 duration above `detect_g` is still measured (the pulse crosses it below the range).
 
-A drop is a free fall (|a| < `free_fall_g` for `free_fall_min_s` or more: 3 cm) ended by an
-impact pulse. The fall time runs between the crossings of 0.5 g (release and impact); the height
-is g t^2 / 2 plus the impact's stopping distance (the velocity integrated to rest through the
+A drop is a free fall (|a| < `free_fall_g` for `free_fall_min_s` or more: 3 cm) ended within
+`impact_within_s` by an impact (|a| above `impact_g` or clipped). The fall time runs between the
+crossings of 0.5 g (release and impact); the height is the one that strikes as fast,
+(g t - v0)^2 / 2g with v0 the vertical velocity at the release (a box thrown up by a road bump
+leaves upward; g t^2 / 2 when released at rest), plus the impact's stopping distance (the velocity integrated to rest through the
 pulse; for a saturated pulse the half-sine's v t / 2); the height from the velocity change,
 dv^2 / 2g, is reported beside it (high when the box rebounds, a lower bound when saturated).
 """
