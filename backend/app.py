@@ -30,6 +30,7 @@ from backend.api import (
     boards,
     bursts,
     calibrations,
+    docs,
     dumps,
     events,
     health,
@@ -65,6 +66,7 @@ ROUTERS = [
     jobs,
     viewer,
     live,
+    docs,
 ]
 
 
@@ -136,6 +138,8 @@ def create_app(settings: Settings, *, policy: Policy | None = None) -> FastAPI:
         summary="Flash dumps and live serial in; calibrated attitude, heading, altitude, airspeed and track out.",
         version="0.1.0",
         lifespan=lifespan,
+        docs_url=None,  # FastAPI's pages load Swagger UI and ReDoc from a CDN: ours is offline (api/docs.py)
+        redoc_url=None,
     )
     app.state.application = application
     # Every request, WebSockets too: a Host we answer for, and a page of ours (docs/security.md);

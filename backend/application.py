@@ -17,7 +17,7 @@ from typing import Any
 
 from backend.live.manager import LiveManager
 from backend.live.services import LiveServices
-from backend.permissions import FleetPolicy, Permissions, Policy
+from backend.permissions import FleetPolicy, Permissions, Policy, Resource
 from backend.settings import Settings
 from backend.store import JobQueue, SqliteStore, Store
 from backend.viewer.sessions import ViewerHub
@@ -35,9 +35,27 @@ class Application:
         """`policy`: FleetPolicy on this store's fleets and roles unless a test gives another."""
         self.settings = settings
         self.store: Store = store if store is not None else SqliteStore(settings)
-        self.permissions = Permissions(policy if policy is not None else FleetPolicy(self.store.accounts.fleet_of))
+        self.permissions = Permissions(policy if policy is not None else FleetPolicy(self.fleet_of, self.shown_by_view))
         self.viewer_hub = ViewerHub()
         self.live = LiveManager(LiveServices(self), link_factory=link_factory)
+
+    def fleet_of(self, kind: str, resource_id: int | str) -> int | None:
+        """The fleet of a resource: a live session's from the session (in memory), a 3D view's
+        from what it shows, the rest from the store. None: no such resource."""
+        if kind == "live_session":
+            return self.live.fleet_of(str(resource_id))
+        if kind == "viewer":
+            shown = self.shown_by_view(Resource("viewer", resource_id))
+            return None if shown is None else self.fleet_of(shown.kind, shown.id)
+        return self.store.accounts.fleet_of(kind, resource_id)
+
+    def shown_by_view(self, view: Resource) -> Resource | None:
+        """What an open 3D view shows (its recording, or its live session); None if no such view."""
+        try:
+            owner = self.viewer_hub.get(str(view.id), touch=False).owner
+        except KeyError:
+            return None
+        return None if owner is None else Resource(*owner)
 
     @property
     def jobs(self) -> JobQueue:

@@ -23,6 +23,7 @@ from backend.errors import Forbidden, NotFound, Unauthorized
 # Every action a use case asks about, so that a policy can be written against a closed list.
 ACTIONS: dict[str, str] = {
     "service.health": "read the service's health and settings",
+    "api.docs": "read the HTTP API's documentation (/docs)",
     "service.maintain": "remove the temporary files of uploads that died and prune old rejected uploads",
     "board.read": "list boards and read one, with its calibrations",
     "board.edit": "rename a board, change its notes or its event profile",
@@ -57,6 +58,7 @@ ROLES = ("viewer", "operator", "admin")  # each can do what the one before it ca
 ROLE_ACTIONS: dict[str, frozenset[str]] = {
     "viewer": frozenset(
         {"board.read", "dump.read", "recording.read", "job.read", "live.read", "viewer.open", "fleet.read"}
+        | {"api.docs"}
     ),
     "operator": frozenset(
         {"dump.upload", "dump.reprocess", "live.control", "board.download_flash", "recording.record"}
@@ -68,9 +70,10 @@ ROLE_ACTIONS: dict[str, frozenset[str]] = {
 TRUSTED_ONLY = frozenset({"service.maintain", "job.process", "user.manage"})
 ANYONE = frozenset({"service.health", "account.sign_in"})
 TRUSTED_KINDS = frozenset({"cli", "system", "worker"})
-# Resource kinds that belong to a fleet (resolved through the store); the others (serial
-# ports, live sessions, 3D views, rejected uploads) need the role in some fleet.
-FLEET_KINDS = frozenset({"board", "dump", "recording", "job", "fleet", "event"})
+# Resource kinds that belong to a fleet: those of the store, a live session (its board's fleet,
+# or its opener's before the board is known) and a 3D view (its recording's or live session's).
+# The others (a serial port nobody uses, the service) need the role in some fleet.
+FLEET_KINDS = frozenset({"board", "dump", "recording", "job", "fleet", "event", "live_session", "viewer"})
 # A share link reads its recording (or dump) and opens its 3D view, nothing else.
 SHARE_ACTIONS = frozenset({"recording.read", "dump.read", "viewer.open"})
 
@@ -146,22 +149,39 @@ def deny_all(actor: Actor, action: str, resource: Resource) -> bool:
     return False
 
 
-class FleetPolicy:
-    """The roles of the actor in the fleet of the resource. `fleet_of(kind, id)` is the store's
-    lookup (None: no such resource, or a kind without a fleet)."""
+def stands_for_nothing(resource: Resource) -> Resource | None:
+    return None
 
-    def __init__(self, fleet_of: Callable[[str, int | str], int | None]):
+
+class FleetPolicy:
+    """The roles of the actor in the fleet of the resource. `fleet_of(kind, id)` is the
+    application's lookup (the store's, and the live sessions' in memory; None: no such resource,
+    or a kind without a fleet). `stands_for(resource)` is the resource a 3D view shows (its
+    recording, or its live session), so that a view is allowed exactly when what it shows is."""
+
+    def __init__(
+        self,
+        fleet_of: Callable[[str, int | str], int | None],
+        stands_for: Callable[[Resource], Resource | None] = stands_for_nothing,
+    ):
         self.fleet_of = fleet_of
+        self.stands_for = stands_for
+
+    def _resolve(self, resource: Resource) -> Resource:
+        if resource.kind == "viewer" and resource.id is not None:
+            return self.stands_for(resource) or resource
+        return resource
 
     def __call__(self, actor: Actor, action: str, resource: Resource) -> bool:
         if action in ANYONE or actor.trusted:
             return True
         if action in TRUSTED_ONLY:
             return False
+        resource = self._resolve(resource)
         if actor.kind == "share":
             # a list is filtered to what it shares (Permissions.fleets, usecases.recordings)
             listing = resource.id is None and resource.kind in FLEET_KINDS
-            return action in SHARE_ACTIONS and (resource.kind == "viewer" or listing or self._shared(actor, resource))
+            return action in SHARE_ACTIONS and (listing or self._shared(actor, resource))
         fleets = actor.fleets_for(action)
         if resource.id is None or resource.kind not in FLEET_KINDS:
             return bool(fleets)  # a collection (filtered by `fleets`) or a fleet-less resource
@@ -177,6 +197,7 @@ class FleetPolicy:
     def hides(self, actor: Actor, resource: Resource) -> bool:
         """Is the resource in a fleet the actor is no member of (or outside their share link)?
         Then it is answered as not found."""
+        resource = self._resolve(resource)
         if actor.trusted or resource.id is None or resource.kind not in FLEET_KINDS:
             return False
         if actor.kind == "share":

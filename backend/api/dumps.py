@@ -69,6 +69,7 @@ class Rejected(BaseModel):
     filename: str | None
     code: str
     message: str
+    fleet_id: int = Field(description="the uploader's fleet, whose admins see this refused upload")
 
 
 def dump_model(row: dict) -> Dump:
@@ -205,6 +206,10 @@ async def _receive_upload(request: Request, settings: Settings) -> tuple[intake.
         408: {"model": ErrorResponse, "description": "the upload stalled (no bytes for the body timeout)"},
         413: {"model": ErrorResponse, "description": "larger than the upload limit or the chip"},
         415: {"model": ErrorResponse, "description": "not multipart/form-data"},
+        403: {
+            "model": ErrorResponse,
+            "description": "the dump's board is in a fleet where you may not upload (the bytes are kept under rejected/)",
+        },
         422: {"model": ErrorResponse, "description": "not a readable dump (the bytes are kept under rejected/)"},
         507: {"model": ErrorResponse, "description": "the server's disk is full: nothing was stored"},
     },
@@ -235,15 +240,16 @@ async def upload_dump(request: Request, app: App, actor: Caller):
     """Upload one flash dump (multipart field of any name, with a filename).
 
     201: a new dump, its fusion job queued. 200: these bytes were already uploaded; the
-    existing dump and its latest job. 422: not a readable dump (the bytes are kept under
-    rejected/ for forensics; nothing else changes). A damaged but readable dump is
+    existing dump and its latest job. 422: not a readable dump; 403: a dump of a board in a
+    fleet where you may not upload (either way the bytes are kept under rejected/ for
+    forensics, listed for your fleet's admins; nothing else changes). A damaged but readable dump is
     accepted, and `salvage.lost` says what could not be recovered.
     """
     app.permissions.require(actor, "dump.upload", Resource("dump"))  # before any byte is read
     received, filename = await _receive_upload(request, app.settings)
     result = await run_in_threadpool(dumps.accept_received, app, actor, received, filename=filename, source="upload")
     if result.status == "rejected":
-        status = 400 if result.error["code"] == "empty" else 422
+        status = {"empty": 400, "not_your_board": 403}.get(result.error["code"], 422)
         raise ApiError(status, result.error["code"], result.error["message"], looks_like=result.error.get("looks_like"))
     body = UploadResult(
         duplicate=result.status == "duplicate",

@@ -35,7 +35,8 @@ class PortInfo(BaseModel):
     hwid: str = ""
     source: str = Field("system", description="system | configured | emulated | typed")
     available: bool = True
-    session_id: str | None = Field(None, description="the live session on this port, if connected")
+    in_use: bool = Field(False, description="a live session is open on it (another fleet's: no session id)")
+    session_id: str | None = Field(None, description="the live session on this port, if it is one of your fleets'")
 
 
 class ConnectRequest(BaseModel):

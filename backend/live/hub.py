@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from backend.live.messages import Message
@@ -19,10 +20,12 @@ SUBSCRIBER_QUEUE_LEN = 2000  # 20 s of records at 100 Hz
 
 @dataclass(eq=False)
 class Subscription:
-    """One browser's view of one topic ('*' for all sessions)."""
+    """One browser's view of one topic ('*' for all sessions); `may_see(topic)` is its reader's
+    permission check, asked for each message (a session can change fleet when a board is plugged in)."""
 
     topic: str
     loop: asyncio.AbstractEventLoop
+    may_see: Callable[[str], bool] | None = None
     queue: asyncio.Queue = field(default_factory=lambda: asyncio.Queue(SUBSCRIBER_QUEUE_LEN))
     dropped: int = 0
 
@@ -47,9 +50,9 @@ class Hub:
         self._lock = threading.Lock()
         self._subs: set[Subscription] = set()
 
-    def subscribe(self, topic: str = "*") -> Subscription:
+    def subscribe(self, topic: str = "*", may_see: Callable[[str], bool] | None = None) -> Subscription:
         """Call from the event loop the subscriber will read on."""
-        sub = Subscription(topic=topic, loop=asyncio.get_running_loop())
+        sub = Subscription(topic=topic, loop=asyncio.get_running_loop(), may_see=may_see)
         with self._lock:
             self._subs.add(sub)
         return sub
@@ -67,6 +70,7 @@ class Hub:
         """Thread-safe; never blocks the caller on a subscriber. Serialised once for all."""
         with self._lock:
             targets = [s for s in self._subs if s.topic in ("*", topic)]
+        targets = [s for s in targets if s.may_see is None or s.may_see(topic)]
         if not targets:
             return
         text = message.to_json()

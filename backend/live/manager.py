@@ -22,7 +22,15 @@ class LiveManager:
         self._sessions: dict[str, LiveSession] = {}
         self._lock = threading.Lock()
         self._ids = itertools.count(1)
-        self._opening: set[str] = set()
+        self._opening: dict[str, LiveSession | None] = {}  # port -> the session being opened on it
+
+    def fleet_of(self, session_id: str) -> int | None:
+        """The fleet of a live session, open or being opened (None: no such session)."""
+        with self._lock:
+            s = self._sessions.get(session_id) or next(
+                (o for o in self._opening.values() if o is not None and o.id == session_id), None
+            )
+        return None if s is None else s.fleet_id
 
     def sessions(self) -> list[LiveSession]:
         with self._lock:
@@ -39,8 +47,9 @@ class LiveManager:
         with self._lock:
             return next((s for s in self._sessions.values() if s.port == port), None)
 
-    def connect(self, port: str, actor: Any = None) -> tuple[LiveSession, bool]:
-        """(session, created). A port already connected gives its session back."""
+    def connect(self, port: str, actor: Any = None, fleet_id: int | None = None) -> tuple[LiveSession, bool]:
+        """(session, created). A port already connected gives its session back. `fleet_id`: the
+        opener's, the session's fleet until its board is known (LiveSession.refresh_fleet)."""
         port = port.strip()
         if not port:
             raise LiveError("name a port (e.g. /dev/ttyUSB0) or a pyserial URL", status=422)
@@ -50,7 +59,7 @@ class LiveManager:
                 return existing, False
             if port in self._opening:
                 raise LiveError(f"{port} is being opened already")
-            self._opening.add(port)
+            self._opening[port] = None
             session_id = f"s{next(self._ids)}"
         try:
             session = LiveSession(
@@ -60,14 +69,17 @@ class LiveManager:
                 publish=self.hub.publish,
                 services=self.services,
                 actor=actor,
+                fleet_id=fleet_id,
             )
+            with self._lock:
+                self._opening[port] = session  # its hello status goes out before it is listed
             session.open()
             with self._lock:
                 self._sessions[session_id] = session
             return session, True
         finally:
             with self._lock:
-                self._opening.discard(port)
+                self._opening.pop(port, None)
 
     def disconnect(self, session_id: str) -> None:
         session = self.get(session_id)

@@ -31,6 +31,10 @@ class LiveServices:
         self._views: dict[str, Any] = {}  # session id -> ViewerSession
         self._lock = threading.Lock()
 
+    def board_fleet(self, serial: int) -> int | None:
+        """The fleet of a board the store knows (None: never seen)."""
+        return self.app.store.accounts.fleet_of("board", serial)
+
     def make_fuser(self, session: LiveSession, rate_hz: float) -> LiveFuser:
         from fusion.stream import LiveFuser
 
@@ -85,7 +89,9 @@ class LiveServices:
             try:
                 from backend.live.scene import LiveScene
 
-                view = hub.create(f"live:{session.port}", lambda server: LiveScene(server, title))
+                view = hub.create(
+                    f"live:{session.port}", lambda server: LiveScene(server, title), owner=("live_session", session.id)
+                )
             except Exception:
                 log.exception("live 3D view for %s could not start", session.port)
                 return None

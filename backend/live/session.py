@@ -149,9 +149,12 @@ class LiveSession:
         publish: Callable[[str, Any], None],
         services: Any,
         actor: Any = None,
+        fleet_id: int | None = None,
     ):
         self.id = session_id
         self.actor = actor  # who connected the board, or started its stream or download last
+        self.opener_fleet_id = fleet_id  # the fleet of whoever connected it: the session's until the board is known
+        self.fleet_id = fleet_id  # the fleet it belongs to: its board's (refresh_fleet), else the opener's
         self.port = port
         self.link = link
         self._publish = publish
@@ -191,6 +194,7 @@ class LiveSession:
             self.link.close()
             raise LiveError(f"could not open {self.port}: {exc}", status=502, code="port_error") from exc
         self.board = _identity_dict(ident)
+        self.refresh_fleet()
         self.state = "connected"
         self._worker.start()
         self.push_status(force=True)
@@ -360,8 +364,25 @@ class LiveSession:
                 self.state = "connected"  # the link restarts the stream by itself
                 if ev.identity is not None:
                     self.board = _identity_dict(ev.identity)
+                    self.refresh_fleet()  # another board may have been plugged into the port
             self.error = None if ev.state == LinkState.CONNECTED else self.error
             self.push_status(force=True)
+
+    # ----- fleet ----------------------------------------------------------------------
+
+    def refresh_fleet(self) -> None:
+        """The session belongs to its board's fleet once the board said hello and is known to
+        the store (a board moved to another fleet takes its session along within a second);
+        a board never seen before is in the fleet of whoever connected it."""
+        serial = self.board.get("serial")
+        fleet = None
+        if serial is not None:
+            try:
+                fleet = self.services.board_fleet(int(serial))
+            except Exception:  # the store busy or closing: keep the fleet it had
+                log.exception("%s: the board's fleet could not be read", self.port)
+                return
+        self.fleet_id = fleet if fleet is not None else self.opener_fleet_id
 
     # ----- status ---------------------------------------------------------------------
 
@@ -408,6 +429,7 @@ class LiveSession:
         if not force and now - self._last_status < STATUS_PERIOD_S:
             return
         self._last_status = now
+        self.refresh_fleet()
         self._publish(self.id, StatusMessage(session=self.status()))
 
     def publish_rows(self, rows: list[dict]) -> None:

@@ -153,19 +153,29 @@ class SqliteDumps(Repository):
         return dump
 
     def reject(
-        self, tmp_path: Path, sha256: str, size_bytes: int, *, filename: str | None, code: str, message: str
+        self,
+        tmp_path: Path,
+        sha256: str,
+        size_bytes: int,
+        *,
+        filename: str | None,
+        code: str,
+        message: str,
+        fleet_id: int = 1,
     ) -> dict:
-        """An unreadable upload: its bytes kept under rejected/ for forensics, counted per content."""
+        """A refused upload: its bytes kept under rejected/ for forensics, counted per content
+        and uploader's fleet (whose admins see it)."""
         target = content_path(self._settings.rejected_dir, sha256)
         _adopt(Path(tmp_path), target)
         now = utc_now_iso()
         self._db.execute(
-            "INSERT INTO rejected_uploads (sha256, size_bytes, first_received_at, last_received_at, filename, code, "
-            "message, path) VALUES (?, ?, ?, ?, ?, ?, ?, ?) ON CONFLICT(sha256) DO UPDATE SET "
-            "last_received_at = excluded.last_received_at, times_received = times_received + 1, "
+            "INSERT INTO rejected_uploads (sha256, fleet_id, size_bytes, first_received_at, last_received_at, "
+            "filename, code, message, path) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?) ON CONFLICT(sha256, fleet_id) DO UPDATE "
+            "SET last_received_at = excluded.last_received_at, times_received = times_received + 1, "
             "code = excluded.code, message = excluded.message",
             [
                 sha256,
+                int(fleet_id),
                 int(size_bytes),
                 now,
                 now,
@@ -175,10 +185,21 @@ class SqliteDumps(Repository):
                 str(target.relative_to(self._settings.data_dir)),
             ],
         )
-        return next(self._db.query("SELECT * FROM rejected_uploads WHERE sha256 = ?", [sha256]))
+        return next(
+            self._db.query("SELECT * FROM rejected_uploads WHERE sha256 = ? AND fleet_id = ?", [sha256, int(fleet_id)])
+        )
 
-    def rejected(self) -> list[dict]:
-        return list(self._db.query("SELECT * FROM rejected_uploads ORDER BY last_received_at DESC"))
+    def rejected(self, fleet_ids: list[int] | None = None) -> list[dict]:
+        """Refused uploads, newest first: every fleet's (None) or those of `fleet_ids`."""
+        if fleet_ids is None:
+            return list(self._db.query("SELECT * FROM rejected_uploads ORDER BY last_received_at DESC"))
+        marks = ", ".join("?" for _ in fleet_ids) or "NULL"
+        return list(
+            self._db.query(
+                f"SELECT * FROM rejected_uploads WHERE fleet_id IN ({marks}) ORDER BY last_received_at DESC",
+                list(fleet_ids),
+            )
+        )
 
     def prune_rejected(self, max_bytes: int, received_before: str) -> int:
         """Forget rejected uploads last sent before `received_before` (ISO time), then the oldest
@@ -197,7 +218,11 @@ class SqliteDumps(Repository):
                     gone.append(row)
             for row in gone:
                 db.execute("DELETE FROM rejected_uploads WHERE id = ?", [row["id"]])
+            # the same bytes refused in two fleets are one file: it goes with its last row
+            still = {r["path"] for r in db.query("SELECT DISTINCT path FROM rejected_uploads")}
         for row in gone:  # after the commit: a row never points at a deleted file
+            if row["path"] in still:
+                continue
             path = self._settings.data_dir / row["path"]
             with contextlib.suppress(FileNotFoundError):
                 os.chmod(path, 0o644)

@@ -68,9 +68,17 @@ class Dumps(Protocol):
         fleet_id: int = 1,
     ) -> tuple[dict, dict, bool]: ...
     def reject(
-        self, tmp_path: Path, sha256: str, size_bytes: int, *, filename: str | None, code: str, message: str
+        self,
+        tmp_path: Path,
+        sha256: str,
+        size_bytes: int,
+        *,
+        filename: str | None,
+        code: str,
+        message: str,
+        fleet_id: int = 1,
     ) -> dict: ...
-    def rejected(self) -> list[dict]: ...
+    def rejected(self, fleet_ids: list[int] | None = None) -> list[dict]: ...
     def prune_rejected(self, max_bytes: int, received_before: str) -> int: ...
 
 

@@ -276,7 +276,33 @@ CREATE TABLE audit_log (
 CREATE INDEX audit_log_fleet ON audit_log(fleet_id, id);
 """
 
-MIGRATIONS: list[str] = [_V1, _V2, _V3, _TRIPS_AND_EVENTS, _ACCOUNTS]
+# 6: rejected uploads belong to the uploader's fleet (issue 10.1): one row per content and
+# fleet, so a fleet's admins see only their own; those from before accounts are fleet 1's.
+_REJECTED_BY_FLEET = """
+CREATE TABLE rejected_uploads_by_fleet (
+    id INTEGER PRIMARY KEY,
+    sha256 TEXT NOT NULL,
+    fleet_id INTEGER NOT NULL DEFAULT 1 REFERENCES fleets(id) ON DELETE CASCADE,
+    size_bytes INTEGER NOT NULL,
+    first_received_at TEXT NOT NULL,
+    last_received_at TEXT NOT NULL,
+    times_received INTEGER NOT NULL DEFAULT 1,
+    filename TEXT,
+    code TEXT NOT NULL,
+    message TEXT NOT NULL,
+    path TEXT NOT NULL,
+    UNIQUE (sha256, fleet_id)
+);
+INSERT INTO rejected_uploads_by_fleet (id, sha256, fleet_id, size_bytes, first_received_at, last_received_at,
+    times_received, filename, code, message, path)
+    SELECT id, sha256, 1, size_bytes, first_received_at, last_received_at, times_received, filename, code, message, path
+    FROM rejected_uploads;
+DROP TABLE rejected_uploads;
+ALTER TABLE rejected_uploads_by_fleet RENAME TO rejected_uploads;
+CREATE INDEX rejected_uploads_fleet ON rejected_uploads(fleet_id, last_received_at);
+"""
+
+MIGRATIONS: list[str] = [_V1, _V2, _V3, _TRIPS_AND_EVENTS, _ACCOUNTS, _REJECTED_BY_FLEET]
 
 
 def _sync_sample_columns(db: sqlite_utils.Database) -> None:

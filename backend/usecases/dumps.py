@@ -69,9 +69,17 @@ def accept_bytes(
     return _accept(app, actor, received, filename=filename, source=source)
 
 
+NOT_YOUR_BOARD = (
+    "this dump is of a board in a fleet where you may not upload: ask an admin of that board's fleet to "
+    "make you an operator there (the file is kept with your fleet's rejected uploads)"
+)
+
+
 def _accept(app: App, by: Actor, received: intake.Received, *, filename: str | None, source: str) -> IntakeResult:
     """Dedup, parse, keep and queue one received file. Never raises for bad content. Its boards
-    seen for the first time join the uploader's fleet; the dump joins its board's fleet."""
+    seen for the first time join the uploader's fleet; the dump joins its board's fleet, which
+    the uploader must be allowed to upload to: a board of a fleet where they may not is
+    refused (the file kept with their fleet's rejected uploads), as are bytes stored there already."""
     from ingest.errors import DumpError
     from ingest.flash import parse_image
 
@@ -81,7 +89,27 @@ def _accept(app: App, by: Actor, received: intake.Received, *, filename: str | N
         return IntakeResult(
             "rejected", error={"code": "empty", "message": "the file is empty (0 bytes)", "looks_like": "empty"}
         )
+    home = app.permissions.home_fleet(by, "dump.upload")
+    home_fleet_id = 1 if home is None else home
+
+    def refuse(code: str, message: str, looks_like: str) -> IntakeResult:
+        rejected = dumps.reject(
+            received.tmp_path,
+            received.sha256,
+            received.size_bytes,
+            filename=filename,
+            code=code,
+            message=message,
+            fleet_id=home_fleet_id,
+        )
+        prune_rejected(app)
+        return IntakeResult(
+            "rejected", error={"code": code, "message": message, "looks_like": looks_like}, rejected=rejected
+        )
+
     existing = dumps.find_by_sha(received.sha256)
+    if existing is not None and not app.permissions.allowed(by, "dump.upload", Resource("dump", existing["id"])):
+        return refuse("not_your_board", NOT_YOUR_BOARD, "dump")
     if existing is not None:
         dump, job, _ = dumps.store(
             received.tmp_path,
@@ -96,22 +124,13 @@ def _accept(app: App, by: Actor, received: intake.Received, *, filename: str | N
     try:
         parsed = parse_image(received.tmp_path.read_bytes())  # one copy in memory, at most the upload limit
     except DumpError as exc:
-        error = {"code": exc.code, "message": exc.message, "looks_like": exc.looks_like}
-        rejected = dumps.reject(
-            received.tmp_path,
-            received.sha256,
-            received.size_bytes,
-            filename=filename,
-            code=exc.code,
-            message=exc.message,
-        )
-        prune_rejected(app)
-        return IntakeResult("rejected", error=error, rejected=rejected)
+        return refuse(exc.code, exc.message, exc.looks_like)
     report = intake.parse_report(parsed)
     board_id = None
-    home = app.permissions.home_fleet(by, "dump.upload")
-    fleet_id = 1 if home is None else home
+    fleet_id = home_fleet_id
     serials = intake.board_serials(parsed)
+    if any(not app.permissions.allowed(by, "dump.upload", Resource("board", s)) for s in serials):
+        return refuse("not_your_board", NOT_YOUR_BOARD, "dump")
     if serials:  # every board the dump names, so the worker only looks them up
         with app.store.transaction():
             boards = [app.store.boards.get_or_create(s, home) for s in serials]
@@ -192,7 +211,7 @@ def delete_dump(app: App, actor: Actor, dump_id: int) -> dict:
 
 
 def list_rejected(app: App, actor: Actor) -> list[dict]:
-    """Uploads that were not readable dumps; their bytes are kept under rejected/ in the data dir.
-    They belong to no fleet (nothing in them could be read), so only admins see them."""
+    """Refused uploads (not readable dumps, or of another fleet's board); their bytes are kept
+    under rejected/ in the data dir. Each is in its uploader's fleet, whose admins see it."""
     app.permissions.require(actor, "audit.read", Resource("rejected_upload"))
-    return app.store.dumps.rejected()
+    return app.store.dumps.rejected(fleet_ids=app.permissions.fleets(actor, "audit.read"))

@@ -5,14 +5,17 @@ from __future__ import annotations
 
 from typing import Any
 
-from backend.errors import Forbidden, NotFound
+from backend.errors import Conflict, Forbidden, NotFound
 from backend.permissions import Actor, Resource
 from backend.usecases.context import App
+
+DEFAULT_FLEET_ID = 1  # a session opened by the command line or the service, until its board is known
 
 
 def list_ports(app: App, actor: Actor) -> list[dict]:
     """Detected ports (serial.tools.list_ports), emulated and configured ones, and any port
-    typed by hand while it is connected; each with the session on it, if any."""
+    typed by hand while it is connected; each with the session on it, if any. A port another
+    fleet's session holds is only "in use": no session id, no board."""
     from ingest.ports import list_serial_ports
 
     app.permissions.require(actor, "live.read", Resource("serial_port"))
@@ -20,6 +23,7 @@ def list_ports(app: App, actor: Actor) -> list[dict]:
     out: list[dict] = []
     for p in list_serial_ports(tuple(app.settings.serial_ports)):
         session = manager.by_port(p.device)
+        mine = session is not None and _visible(app, actor, "live.read", session.id)
         out.append(
             {
                 "port": p.device,
@@ -27,12 +31,13 @@ def list_ports(app: App, actor: Actor) -> list[dict]:
                 "hwid": p.hwid or "",
                 "source": p.source,
                 "available": p.available,
-                "session_id": session.id if session else None,
+                "in_use": session is not None,
+                "session_id": session.id if mine else None,
             }
         )
     known = {p["port"] for p in out}
     for s in manager.sessions():
-        if s.port not in known:
+        if s.port not in known and _visible(app, actor, "live.read", s.id):
             out.append(
                 {
                     "port": s.port,
@@ -40,6 +45,7 @@ def list_ports(app: App, actor: Actor) -> list[dict]:
                     "hwid": "",
                     "source": "typed",
                     "available": True,
+                    "in_use": True,
                     "session_id": s.id,
                 }
             )
@@ -47,9 +53,9 @@ def list_ports(app: App, actor: Actor) -> list[dict]:
 
 
 def list_sessions(app: App, actor: Actor) -> list[Any]:
-    """Every live session's status (backend.live.messages.LiveStatus)."""
+    """The status (backend.live.messages.LiveStatus) of every live session of the actor's fleets."""
     app.permissions.require(actor, "live.read", Resource("live_session"))
-    return [s.status() for s in app.live.sessions()]
+    return [s.status() for s in app.live.sessions() if _visible(app, actor, "live.read", s.id)]
 
 
 def get_session(app: App, actor: Actor, session_id: str) -> Any:
@@ -59,9 +65,11 @@ def get_session(app: App, actor: Actor, session_id: str) -> Any:
 
 def connect_board(app: App, actor: Actor, port: str) -> tuple[Any, bool]:
     """Open the port and identify the board: (session, created); a port connected already
-    gives its session back. Only a port the system lists or the administrator configured is
-    opened; any other name is refused before the file system is touched, with the same words
-    whether or not it exists. Talks to the port: call it off the event loop."""
+    gives its session back (409 if it is another fleet's). Only a port the system lists or the
+    administrator configured is opened; any other name is refused before the file system is
+    touched, with the same words whether or not it exists. A board that says it is in a fleet
+    where the actor may not run live sessions is let go again (403). Talks to the port: call it
+    off the event loop."""
     from ingest.ports import allowed_ports
 
     app.permissions.require(actor, "live.control", Resource("serial_port", port))
@@ -72,7 +80,19 @@ def connect_board(app: App, actor: Actor, port: str) -> tuple[Any, bool]:
             "configure it (mrec serve --serial-port PORT)",
             code="port_not_allowed",
         )
-    return app.live.connect(port, actor=actor)
+    existing = app.live.by_port(port)
+    if existing is not None:
+        if not _visible(app, actor, "live.read", existing.id):
+            raise Conflict("this port is in use by another live session", code="port_in_use")
+        app.permissions.require(actor, "live.control", Resource("live_session", existing.id))
+    fleet_id = app.permissions.home_fleet(actor, "live.control") or DEFAULT_FLEET_ID
+    session, created = app.live.connect(port, actor=actor, fleet_id=fleet_id)
+    if created and not _visible(app, actor, "live.control", session.id):
+        app.live.disconnect(session.id)
+        raise Forbidden(
+            "the board on this port belongs to a fleet where you may not run live sessions", code="board_not_yours"
+        )
+    return session, created
 
 
 def disconnect_board(app: App, actor: Actor, session_id: str) -> None:
@@ -114,9 +134,23 @@ def flash_progress(app: App, actor: Actor, session_id: str) -> dict:
 
 
 def watch(app: App, actor: Actor, topic: str = "*") -> tuple[Any, list[Any]]:
-    """Subscribe to a session's messages ("*": every session's): (the subscription, the
-    sessions watched, whose status and last minute of rows go first). Call on the event
-    loop the messages are read on; `app.live.hub.unsubscribe` at the end."""
+    """Subscribe to a session's messages ("*": every session the actor may read): (the
+    subscription, the sessions watched, whose status and last minute of rows go first). Each
+    message is checked against the actor's fleets as it is sent. Call on the event loop the
+    messages are read on; `app.live.hub.unsubscribe` at the end."""
     app.permissions.require(actor, "live.read", Resource("live_session", None if topic == "*" else topic))
-    sub = app.live.hub.subscribe(topic)
-    return sub, [s for s in app.live.sessions() if topic in ("*", s.id)]
+    if topic != "*":
+        app.live.get(topic)  # an unknown session is 404, as for another fleet's
+
+    def may_see(session_id: str) -> bool:
+        return _visible(app, actor, "live.read", session_id)
+
+    sub = app.live.hub.subscribe(topic, may_see=may_see)
+    return sub, [s for s in app.live.sessions() if topic in ("*", s.id) and may_see(s.id)]
+
+
+def _visible(app: App, actor: Actor, action: str, session_id: str) -> bool:
+    """May the actor do `action` to this session? (one that is gone: no)"""
+    if app.live.fleet_of(session_id) is None:
+        return False
+    return app.permissions.allowed(actor, action, Resource("live_session", session_id))

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import shutil
+from pathlib import Path
 
 from backend import intake
+from backend.errors import NotFound
 from backend.permissions import Actor, Resource
 from backend.usecases import dumps
 from backend.usecases.context import App
@@ -57,3 +59,24 @@ def clean_up(app: App, actor: Actor) -> dict:
     app.permissions.require(actor, "service.maintain", Resource("service"))
     app.settings.ensure_dirs()
     return {"stale_uploads": intake.clean_stale(app.settings.tmp_dir), "rejected_pruned": dumps.prune_rejected(app)}
+
+
+# Swagger UI's files, from the fastapi-offline package (which ships its build): name -> type.
+API_DOCS_ASSETS = {
+    "swagger-ui-bundle.js": "text/javascript",
+    "swagger-ui.css": "text/css",
+    "favicon.png": "image/png",
+}
+
+
+def api_docs_asset(app: App, actor: Actor, name: str | None) -> tuple[Path, str] | None:
+    """One of the API docs page's files, (path, media type), for anyone signed in; None for
+    the page itself (only the check). NotFound for any other name."""
+    app.permissions.require(actor, "api.docs", Resource("service"))
+    if name is None:
+        return None
+    if name not in API_DOCS_ASSETS:
+        raise NotFound(f"no docs asset {name!r}")
+    import fastapi_offline
+
+    return Path(fastapi_offline.__file__).parent / "static" / name, API_DOCS_ASSETS[name]

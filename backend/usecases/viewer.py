@@ -22,7 +22,9 @@ def open_recording_view(app: App, actor: Actor, recording_id: int) -> Any:
     if len(series["t_s"]) == 0:
         raise NotFound(f"recording {recording_id} has no samples yet")
     track = Track(t_s=series["t_s"], **{name: series[name] for name in TRACK_FIELDS}, title=f"recording {recording_id}")
-    return app.viewer_hub.create(f"recording:{recording_id}", lambda server: RecordingScene(server, track))
+    return app.viewer_hub.create(
+        f"recording:{recording_id}", lambda server: RecordingScene(server, track), owner=("recording", recording_id)
+    )
 
 
 def get_view(app: App, actor: Actor, token: str) -> Any:

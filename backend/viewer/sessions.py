@@ -96,6 +96,7 @@ class ViewerSession:
     server: viser.ViserServer
     scene: Any  # RecordingScene, or whatever the builder returned (the live view's scene)
     relay_key: str = field(default="", repr=False)  # what the relay sends its viser server (RELAY_KEY_HEADER)
+    owner: tuple[str, int | str] | None = None  # what it shows, for the permission check: ("recording", 12)
     created: float = field(default_factory=time.monotonic)
     last_used: float = field(default_factory=time.monotonic)
     connections: int = 0
@@ -118,8 +119,11 @@ class ViewerHub:
         self._lock = threading.Lock()
         atexit.register(self.close_all)
 
-    def create(self, key: str, build: Callable[[viser.ViserServer], Any]) -> ViewerSession:
-        """Start a viser server, let `build(server)` fill its scene, and register the session."""
+    def create(
+        self, key: str, build: Callable[[viser.ViserServer], Any], owner: tuple[str, int | str] | None = None
+    ) -> ViewerSession:
+        """Start a viser server, let `build(server)` fill its scene, and register the session;
+        `owner` is what it shows (a recording or a live session), whose fleet the view is in."""
         self.close_idle()
         server, relay_key = start_viser_server()
         try:
@@ -128,17 +132,18 @@ class ViewerHub:
             _stop_quietly(server)
             raise
         session = ViewerSession(
-            token=secrets.token_urlsafe(12), key=key, server=server, scene=scene, relay_key=relay_key
+            token=secrets.token_urlsafe(12), key=key, server=server, scene=scene, relay_key=relay_key, owner=owner
         )
         with self._lock:
             self._sessions[session.token] = session
         self._enforce_limit()
         return session
 
-    def get(self, token: str) -> ViewerSession:
+    def get(self, token: str, *, touch: bool = True) -> ViewerSession:
         with self._lock:
             session = self._sessions[token]
-        session.touch()
+        if touch:
+            session.touch()
         return session
 
     def sessions(self) -> list[ViewerSession]:

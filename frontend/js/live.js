@@ -391,7 +391,9 @@ export function mount(el) {
     sel.innerHTML = list.length
       ? list.map((p) => {
           const text = p.description && p.description !== "n/a" ? `${p.port} — ${p.description}` : p.port;
-          return `<option value="${esc(p.port)}">${esc(text)}${p.session_id ? " (connected)" : ""}</option>`;
+          // another fleet's session on it: "in use", nothing more (docs/security.md)
+          const state = p.session_id ? " (connected)" : p.in_use ? " (in use)" : "";
+          return `<option value="${esc(p.port)}"${p.in_use && !p.session_id ? " disabled" : ""}>${esc(text)}${state}</option>`;
         }).join("")
       : `<option value="">no ports found: plug a board in, or type a port</option>`;
     if ([...sel.options].some((o) => o.value === keep)) sel.value = keep;

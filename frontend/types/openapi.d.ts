@@ -399,8 +399,9 @@ export interface paths {
          * @description Upload one flash dump (multipart field of any name, with a filename).
          *
          *     201: a new dump, its fusion job queued. 200: these bytes were already uploaded; the
-         *     existing dump and its latest job. 422: not a readable dump (the bytes are kept under
-         *     rejected/ for forensics; nothing else changes). A damaged but readable dump is
+         *     existing dump and its latest job. 422: not a readable dump; 403: a dump of a board in a
+         *     fleet where you may not upload (either way the bytes are kept under rejected/ for
+         *     forensics, listed for your fleet's admins; nothing else changes). A damaged but readable dump is
          *     accepted, and `salvage.lost` says what could not be recovered.
          */
         post: operations["upload_dump_api_dumps_post"];
@@ -2239,8 +2240,14 @@ export interface components {
              */
             available: boolean;
             /**
+             * In Use
+             * @description a live session is open on it (another fleet's: no session id)
+             * @default false
+             */
+            in_use: boolean;
+            /**
              * Session Id
-             * @description the live session on this port, if connected
+             * @description the live session on this port, if it is one of your fleets'
              */
             session_id?: string | null;
         };
@@ -2354,6 +2361,11 @@ export interface components {
             code: string;
             /** Message */
             message: string;
+            /**
+             * Fleet Id
+             * @description the uploader's fleet, whose admins see this refused upload
+             */
+            fleet_id: number;
         };
         /** Review */
         Review: {
@@ -5113,7 +5125,7 @@ export interface operations {
                     "application/json": components["schemas"]["ErrorResponse"];
                 };
             };
-            /** @description Forbidden */
+            /** @description the dump's board is in a fleet where you may not upload (the bytes are kept under rejected/) */
             403: {
                 headers: {
                     [name: string]: unknown;

@@ -130,3 +130,24 @@ def storage_box_image() -> bytes:
     from simulator import simulate
 
     return simulate("storage-box", seed=1, duration_scale=0.05).image()
+
+
+# Every Content-Security-Policy violation of a page, gathered in window.__csp (add it with
+# `context.add_init_script` before the page loads).
+CSP_WATCH = """
+window.__csp = [];
+document.addEventListener("securitypolicyviolation", (e) => {
+  window.__csp.push(`${e.violatedDirective} ${e.blockedURI} ${e.sourceFile}:${e.lineNumber}`);
+});
+"""
+
+
+def watch_csp(page) -> list[str]:
+    """Record the page's CSP violations (window.__csp) and the console's refusals (the list returned)."""
+    page.context.add_init_script(CSP_WATCH)
+    console: list[str] = []
+    page.on(
+        "console",
+        lambda m: console.append(m.text) if "Content Security Policy" in m.text or "Refused to" in m.text else None,
+    )
+    return console

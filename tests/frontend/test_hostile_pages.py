@@ -13,7 +13,7 @@ import threading
 
 import pytest
 from conftest import CHROMIUM, CHROMIUM_ARGS
-from frontend_testkit import upload, wait_job, wait_until
+from frontend_testkit import CSP_WATCH, upload, wait_job, wait_until
 
 pytestmark = pytest.mark.browser
 
@@ -151,14 +151,6 @@ def test_the_dashboard_on_its_own_origin_still_uploads_and_streams(server, clien
     )
     assert seen == {"upload": 201, "ws": "sessions"}, seen
     assert len(client.get("/api/dumps").json()) == 1
-
-
-CSP_WATCH = """
-window.__csp = [];
-document.addEventListener("securitypolicyviolation", (e) => {
-  window.__csp.push(`${e.violatedDirective} ${e.blockedURI} ${e.sourceFile}:${e.lineNumber}`);
-});
-"""
 
 
 def test_the_dashboard_live_page_and_3d_view_run_under_their_csp(server, client, worker, dump_image, make_page):
