@@ -8,6 +8,7 @@ import { PANELS, TRACE } from "./fields.js";
 import { esc, duration, num, plural } from "./format.js";
 import { Viewer3D } from "./viewer3d.js";
 import { store } from "./store.js";
+import { hasRole } from "./roles.js";
 
 /**
  * @typedef {import("./contract.js").LiveStatus} LiveStatus
@@ -46,6 +47,7 @@ const TEMPLATE = `
       <a id="flash-link" hidden></a>
     </div>
     <p id="live-error" class="bad live-error" role="alert" hidden></p>
+    <p id="watch-only" class="muted" hidden data-testid="watch-only">You watch the live sessions of your fleets; an operator connects boards, streams and downloads flash.</p>
   </section>
 
   <section id="board-status" class="board-status" aria-label="board status" data-testid="board-status" aria-live="polite">
@@ -164,6 +166,11 @@ export function mount(el) {
   el.innerHTML = TEMPLATE;
   /** @param {string} id @returns {any} */
   const $ = (id) => el.querySelector("#" + id);
+  if (!hasRole("operator")) {
+    // a viewer watches: no connect, stream or flash controls (the server refuses them anyway)
+    el.querySelector(".live-controls")?.classList.add("watch-only");
+    $("watch-only").hidden = false;
+  }
   let disposed = false;
   /** @type {string | null} the session this page shows */
   let currentId = null;
