@@ -8,6 +8,7 @@ import { PANELS, TRACE } from "./fields.js";
 import { esc, duration, num, plural } from "./format.js";
 import { Viewer3D } from "./viewer3d.js";
 import { store } from "./store.js";
+import { hasRole } from "./roles.js";
 
 /**
  * @typedef {import("./contract.js").LiveStatus} LiveStatus
@@ -46,6 +47,7 @@ const TEMPLATE = `
       <a id="flash-link" hidden></a>
     </div>
     <p id="live-error" class="bad live-error" role="alert" hidden></p>
+    <p id="watch-only" class="muted" hidden data-testid="watch-only">You watch the live sessions of your fleets; an operator connects boards, streams and downloads flash.</p>
   </section>
 
   <section id="board-status" class="board-status" aria-label="board status" data-testid="board-status" aria-live="polite">
@@ -164,6 +166,11 @@ export function mount(el) {
   el.innerHTML = TEMPLATE;
   /** @param {string} id @returns {any} */
   const $ = (id) => el.querySelector("#" + id);
+  if (!hasRole("operator")) {
+    // a viewer watches: no connect, stream or flash controls (the server refuses them anyway)
+    el.querySelector(".live-controls")?.classList.add("watch-only");
+    $("watch-only").hidden = false;
+  }
   let disposed = false;
   /** @type {string | null} the session this page shows */
   let currentId = null;
@@ -391,7 +398,9 @@ export function mount(el) {
     sel.innerHTML = list.length
       ? list.map((p) => {
           const text = p.description && p.description !== "n/a" ? `${p.port} — ${p.description}` : p.port;
-          return `<option value="${esc(p.port)}">${esc(text)}${p.session_id ? " (connected)" : ""}</option>`;
+          // another fleet's session on it: "in use", nothing more (docs/security.md)
+          const state = p.session_id ? " (connected)" : p.in_use ? " (in use)" : "";
+          return `<option value="${esc(p.port)}"${p.in_use && !p.session_id ? " disabled" : ""}>${esc(text)}${state}</option>`;
         }).join("")
       : `<option value="">no ports found: plug a board in, or type a port</option>`;
     if ([...sel.options].some((o) => o.value === keep)) sel.value = keep;
