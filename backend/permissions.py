@@ -41,6 +41,7 @@ ACTIONS: dict[str, str] = {
     "viewer.open": "open, move and close a 3D view of a recording",
     "account.sign_in": "sign in or out, and see who one is signed in as",
     "dump.delete": "remove a dump with its recordings, jobs and raw bytes",
+    "dump.edit": "set a dump's own event profile (over its board's)",
     "fleet.read": "list the fleets one is a member of",
     "fleet.manage": "manage a fleet: add, change or remove its members, move a board into it",
     "user.manage": "add, remove or set the password of a user account",
@@ -62,7 +63,9 @@ ROLE_ACTIONS: dict[str, frozenset[str]] = {
         {"dump.upload", "dump.reprocess", "live.control", "board.download_flash", "recording.record"}
         | {"board.calibrate", "share.create", "event.review"}
     ),
-    "admin": frozenset({"board.edit", "dump.delete", "fleet.manage", "token.manage", "share.manage", "audit.read"}),
+    "admin": frozenset(
+        {"board.edit", "dump.edit", "dump.delete", "fleet.manage", "token.manage", "share.manage", "audit.read"}
+    ),
 }
 # Not given by any fleet role: the service's own work, and accounts of the whole installation.
 TRUSTED_ONLY = frozenset({"service.maintain", "job.process", "user.manage"})

@@ -8,7 +8,7 @@ from collections.abc import AsyncIterator
 from fastapi import APIRouter, Query, Request, Response
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, JSONResponse
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
 from python_multipart.multipart import MultipartParser, parse_options_header
 
 from backend import intake
@@ -19,6 +19,7 @@ from backend.api.common import (
     Caller,
     ErrorResponse,
     EventCounts,
+    ProfileName,
     SqlInt,
     SqlOffset,
     event_counts,
@@ -27,7 +28,7 @@ from backend.api.jobs import Job, job_model
 from backend.errors import ServiceError, disk_full_error, storage_full
 from backend.permissions import Resource
 from backend.settings import Settings
-from backend.usecases import dumps
+from backend.usecases import dumps, trips
 
 router = APIRouter(prefix="/api/dumps", tags=["dumps"], responses=ERRORS)
 
@@ -47,6 +48,9 @@ class Dump(BaseModel):
         description="pass, fail or undetermined for the board's profile; null: no trip yet"
     )
     trip_profile: str | None
+    transport_profile: ProfileName | None = Field(
+        None, description="the dump's own event profile over its board's (null: the board's applies)"
+    )
     trip_error: str | None = Field(description="why the dump has no trip report (detection failed, no records)")
     event_counts: EventCounts
     events_unreviewed: int
@@ -85,6 +89,7 @@ def dump_model(row: dict) -> Dump:
         recording_ids=row["recording_ids"],
         trip_verdict=row.get("trip_verdict"),
         trip_profile=row.get("trip_profile"),
+        transport_profile=row.get("transport_profile"),
         trip_error=row.get("trip_error"),
         event_counts=event_counts(row),
         events_unreviewed=int(row.get("events_unreviewed") or 0),
@@ -273,6 +278,28 @@ def list_rejected(app: App, actor: Caller) -> list[Rejected]:
 
 @router.get("/{dump_id}", response_model=Dump)
 def get_dump(dump_id: SqlInt, app: App, actor: Caller) -> Dump:
+    return dump_model(dumps.get_dump(app, actor, dump_id))
+
+
+class DumpPatch(BaseModel):
+    """Only the fields given change."""
+
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    transport_profile: ProfileName | None = Field(
+        None, description="the dump's own event profile, over its board's; its stored trip is judged again"
+    )
+    clear_transport_profile: bool = Field(False, description="true: its board's profile applies again")
+
+
+@router.patch("/{dump_id}", response_model=Dump)
+def patch_dump(dump_id: SqlInt, patch: DumpPatch, app: App, actor: Caller) -> Dump:
+    """Set or clear the dump's own event profile (an admin of its fleet; audited). Its stored
+    trip is graded again for the profile that now applies, without detecting again."""
+    if patch.clear_transport_profile:
+        return dump_model(trips.set_dump_profile(app, actor, dump_id, None))
+    if patch.transport_profile is not None:
+        return dump_model(trips.set_dump_profile(app, actor, dump_id, patch.transport_profile))
     return dump_model(dumps.get_dump(app, actor, dump_id))
 
 

@@ -31,6 +31,9 @@ class TripSegmentOut(BaseModel):
     boot: int = Field(description="0 for the first power-on, +1 per board restart")
     start_s: float = Field(description="trip seconds")
     end_s: float
+    t0_recording_s: float = Field(
+        0.0, description="the recording's t_s at the segment's start: trip time t is t - start_s + this there"
+    )
     start_utc_ms: int | None
     end_utc_ms: int | None
     start_utc: str | None
@@ -138,7 +141,12 @@ class Trip(BaseModel):
     stops: list[StopOut]
     events: list[EventOut]
     issues: list[DataIssueOut]
-    profile: ProfileOut
+    profile: ProfileOut = Field(description="the profile the events are judged by")
+    profile_source: Literal["request", "dump", "board", "default"] = Field(
+        description="where that profile comes from: ?profile=, the dump's own, its board's, or the default"
+    )
+    dump_profile: ProfileName | None = Field(description="the dump's own profile (null: none set, its board's applies)")
+    board_profile: ProfileName = Field(description="its board's profile (the default where none is set)")
     verdict: Literal["pass", "fail", "undetermined"]
     counts: EventCounts
     excursions: list[ExcursionOut]
@@ -224,6 +232,9 @@ def trip_model(view: trips.TripView) -> Trip:
             for i in r.issues
         ],
         profile=_profile(ev.profile),
+        profile_source=view.profile_source,
+        dump_profile=view.dump_profile,
+        board_profile=view.board_profile,
         verdict=ev.verdict,
         counts=EventCounts(**{k: ev.counts.get(k, 0) for k in ("high", "medium", "low", "excursions")}),
         excursions=[ExcursionOut(**x.as_dict()) for x in ev.excursions],

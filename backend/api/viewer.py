@@ -59,6 +59,7 @@ class SessionInfo(BaseModel):
 class Cursor(BaseModel):
     t_s: float
     follow: bool | None = Field(None, description="cameras follow the model (kept until changed)")
+    focus: bool = Field(False, description="bring the cameras close to the model at t_s (an event's replay)")
 
 
 class Pose(BaseModel):
@@ -118,7 +119,7 @@ def move_cursor(token: str, cursor: Cursor, app: App, actor: Caller) -> Pose:
     if not math.isfinite(cursor.t_s):
         viewer.get_view(app, actor, token)  # an unknown session is 404 first
         raise HTTPException(status_code=422, detail="t_s must be a finite number of seconds")
-    t_s, position, wxyz = viewer.move_cursor(app, actor, token, cursor.t_s, cursor.follow)
+    t_s, position, wxyz = viewer.move_cursor(app, actor, token, cursor.t_s, cursor.follow, cursor.focus)
     return Pose(t_s=t_s, position_m=[float(v) for v in position], wxyz=[float(v) for v in wxyz])
 
 
@@ -146,8 +147,9 @@ async def _view_or_refuse(ws: WebSocket, token: str):
 
 @router.websocket("/api/viewer/sessions/{token}/cursor")
 async def cursor_stream(ws: WebSocket, token: str) -> None:
-    """Messages {"t_s": seconds, "follow": bool (optional)}; only the newest time waiting
-    is applied, so a fast scrub never queues up stale poses."""
+    """Messages {"t_s": seconds, "follow": bool (optional), "focus": true (optional: the
+    cameras come close to the model, an event's replay)}; only the newest time waiting is
+    applied, so a fast scrub never queues up stale poses (a focus waiting is kept)."""
     session = await _view_or_refuse(ws, token)
     if session is None:
         return
@@ -168,6 +170,8 @@ async def cursor_stream(ws: WebSocket, token: str) -> None:
                 latest["t_s"] = t_s
                 if isinstance(message.get("follow"), bool):
                     latest["follow"] = message["follow"]
+                if message.get("focus") is True:
+                    latest["focus"] = True
                 wake.set()
 
     async def apply() -> None:
@@ -175,7 +179,7 @@ async def cursor_stream(ws: WebSocket, token: str) -> None:
             await wake.wait()
             wake.clear()
             session.touch()
-            session.scene.set_time(latest["t_s"], latest.pop("follow", None))
+            session.scene.set_time(latest["t_s"], latest.pop("follow", None), latest.pop("focus", False))
 
     try:
         await until_first_returns(receive(), apply())

@@ -21,7 +21,7 @@ from backend.store.jobs import SqliteJobs
 
 # A dump row as the use cases see it: its board's serial and its recordings' ids with it.
 _SELECT = """
-    SELECT d.*, b.serial AS board_serial,
+    SELECT d.*, b.serial AS board_serial, b.transport_profile AS board_transport_profile,
            (SELECT json_group_array(id) FROM (SELECT id FROM recordings r WHERE r.dump_id = d.id
                                               ORDER BY segment_index)) AS recording_ids,
            t.verdict AS trip_verdict, t.profile AS trip_profile, t.error AS trip_error,
@@ -87,6 +87,10 @@ class SqliteDumps(Repository):
 
     def set_status(self, dump_id: int, status: str) -> None:
         self._db.execute("UPDATE dumps SET status = ? WHERE id = ?", [status, dump_id])
+
+    def set_profile(self, dump_id: int, transport_profile: str | None) -> None:
+        """The dump's own event profile (None: its board's again)."""
+        self._db.execute("UPDATE dumps SET transport_profile = ? WHERE id = ?", [transport_profile, dump_id])
 
     def raw_path(self, dump: dict) -> Path:
         return self._settings.data_dir / dump["path"]

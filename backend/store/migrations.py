@@ -276,7 +276,13 @@ CREATE TABLE audit_log (
 CREATE INDEX audit_log_fleet ON audit_log(fleet_id, id);
 """
 
-MIGRATIONS: list[str] = [_V1, _V2, _V3, _TRIPS_AND_EVENTS, _ACCOUNTS]
+# 6: a dump's own event profile, over its board's (issue 14 section 2: "a board or a dump gets a
+# profile"); NULL: the board's.
+_DUMP_PROFILE = """
+ALTER TABLE dumps ADD COLUMN transport_profile TEXT;
+"""
+
+MIGRATIONS: list[str] = [_V1, _V2, _V3, _TRIPS_AND_EVENTS, _ACCOUNTS, _DUMP_PROFILE]
 
 
 def _sync_sample_columns(db: sqlite_utils.Database) -> None:

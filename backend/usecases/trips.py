@@ -5,7 +5,8 @@ The worker's job path (usecases/fusion.py) runs `detect_trip` over the segments 
 fused and writes the result with `store_dump_trip` in the same unit of work as the
 recordings. Reading never detects again: the stored report is evaluated against the board's
 event profile (or one named in the request), which is a few microseconds per event
-(transport.profiles.evaluate). Changing a board's profile re-evaluates its stored trips.
+(transport.profiles.evaluate). A dump's own profile overrides its board's (dump_profile);
+changing either re-evaluates the stored trips it applies to.
 """
 
 from __future__ import annotations
@@ -32,6 +33,17 @@ log = logging.getLogger("mrec.trips")
 def board_profile(board: dict) -> str:
     """The board's event profile: the one set on it, else the default."""
     return board.get("transport_profile") or DEFAULT_PROFILE
+
+
+def dump_profile(dump: dict) -> tuple[str, str]:
+    """(the profile a dump's trip is judged by, where it comes from: "dump", "board" or
+    "default"): the dump's own over its board's over the default (a dump row carries its
+    board's as `board_transport_profile`)."""
+    if dump.get("transport_profile"):
+        return dump["transport_profile"], "dump"
+    if dump.get("board_transport_profile"):
+        return dump["board_transport_profile"], "board"
+    return DEFAULT_PROFILE, "default"
 
 
 @dataclass
@@ -235,8 +247,8 @@ def store_dump_trip(app: App, actor: Actor, dump: dict, detected: Detected, cali
     """Write a dump's detected trip (the worker, in its results' unit of work); the trip's id.
     `detected.inputs` carry the recording ids the results were stored under."""
     app.permissions.require(actor, "job.process", Resource("dump", dump["id"]))
-    board = app.store.boards.get(dump["board_serial"])
-    write = _write(detected, dump["board_id"], board_profile(board), calibration_id)
+    profile, _ = dump_profile(app.store.dumps.get(dump["id"]))
+    write = _write(detected, dump["board_id"], profile, calibration_id)
     return app.store.trips.put(write, dump_id=dump["id"], tolerance_s=MATCH_TOLERANCE_S)
 
 
@@ -284,6 +296,9 @@ class TripView:
     events: list[dict]  # the stored rows, each with its assessment for this profile ("assessment")
     board_serial: int | None = None
     live_recording_id: int | None = None  # the live recording whose trip it is
+    profile_source: str = "board"  # where the profile judged by comes from: request, dump, board, default
+    dump_profile: str | None = None  # the dump's own profile, if one is set
+    board_profile: str = DEFAULT_PROFILE  # its board's (the default where none is set)
 
 
 def _profile(name):
@@ -335,7 +350,17 @@ def dump_trip(app: App, actor: Actor, dump_id: int, profile=None) -> TripView:
     dump = app.store.dumps.get(dump_id)
     trip = _stored_trip(app, dump)
     report, evaluation, events = _evaluated(app, trip, chosen)
-    return TripView(dump, trip, report, evaluation, events, board_serial=dump["board_serial"])
+    return TripView(
+        dump,
+        trip,
+        report,
+        evaluation,
+        events,
+        board_serial=dump["board_serial"],
+        profile_source="request" if chosen is not None else dump_profile(dump)[1],
+        dump_profile=dump.get("transport_profile"),
+        board_profile=dump.get("board_transport_profile") or DEFAULT_PROFILE,
+    )
 
 
 def recording_trip(app: App, actor: Actor, recording_id: int, profile=None) -> TripView:
@@ -355,9 +380,44 @@ def recording_trip(app: App, actor: Actor, recording_id: int, profile=None) -> T
     if trip["report"] is None:
         raise Invalid(f"recording {recording_id}: {trip['error']}", code="no_trip_report")
     report, evaluation, events = _evaluated(app, trip, chosen)
+    board = app.store.boards.get(int(rec["board_serial"]))
     return TripView(
-        None, trip, report, evaluation, events, board_serial=rec["board_serial"], live_recording_id=recording_id
+        None,
+        trip,
+        report,
+        evaluation,
+        events,
+        board_serial=rec["board_serial"],
+        live_recording_id=recording_id,
+        profile_source="request" if chosen is not None else "board" if board.get("transport_profile") else "default",
+        board_profile=board_profile(board),
     )
+
+
+def recording_stops(app: App, actor: Actor, recording_id: int) -> list[dict]:
+    """The stops of the recording's trip that fall in it, on the recording's own clock: each
+    with `from_s`, `to_s` (its t_s), the GPS fixes' `n_fixes`, `mean_lat_deg`, `mean_lon_deg` and
+    `spread_m` (as stored beside the report, _stop_fixes). Only stops with fixes; [] where the
+    recording has no trip (live, not fused yet)."""
+    app.permissions.require(actor, "recording.read", Resource("recording", recording_id))
+    rec = app.store.recordings.get(recording_id)
+    if rec["dump_id"] is not None:
+        trip = app.store.trips.for_dump(rec["dump_id"])
+    else:
+        trip = app.store.trips.for_recording(recording_id)
+    if trip is None or trip["report"] is None:
+        return []
+    seg = next((s for s in trip["segments"] if s["recording_id"] == recording_id), None)
+    if seg is None:
+        return []
+    shift = seg["t0_recording_s"] - seg["start_s"]  # trip seconds to the recording's t_s
+    out = []
+    for stop in trip["report"]["stops"]:
+        fixes = stop.get("fixes") or {}
+        start, end = max(stop["start_s"], seg["start_s"]), min(stop["end_s"], seg["end_s"])
+        if fixes.get("n_fixes") and end >= start:
+            out.append({"from_s": start + shift, "to_s": end + shift, **fixes})
+    return out
 
 
 @dataclass(frozen=True)
@@ -416,25 +476,61 @@ def review_event(app: App, actor: Actor, event_id: int, *, reviewed: bool, note:
     return row
 
 
-def reevaluate_board(app: App, actor: Actor, serial: int) -> int:
-    """Grade every stored trip of the board for its current profile (no detection); how many."""
+def _regrade(app: App, trip: dict, profile: str) -> None:
+    """Store a trip's verdict, counts and event grades for `profile` (no detection)."""
     from transport import TripReport, evaluate
 
+    evaluation = evaluate(TripReport.from_dict(trip["report"]), profile)
+    grades = {k: (a.severity, a.verdict) for k, a in _grades(evaluation).items()}
+    app.store.trips.set_evaluation(trip["id"], profile, evaluation.verdict, evaluation.counts, grades)
+
+
+def reevaluate_board(app: App, actor: Actor, serial: int) -> int:
+    """Grade every stored trip of the board for its current profile (no detection); how many.
+    A dump with its own profile keeps it (dump_profile)."""
     app.permissions.require(actor, "board.edit", Resource("board", serial))
     board = app.store.boards.summaries(serial)
     if not board:
         raise NotFound(f"no board with serial {serial}")
-    profile = board_profile(board[0])
     n = 0
     with app.store.transaction():
         for trip in app.store.trips.of_board(board[0]["id"]):
             if trip["report"] is None:
                 continue
-            evaluation = evaluate(TripReport.from_dict(trip["report"]), profile)
-            grades = {k: (a.severity, a.verdict) for k, a in _grades(evaluation).items()}
-            app.store.trips.set_evaluation(trip["id"], profile, evaluation.verdict, evaluation.counts, grades)
+            if trip["dump_id"] is not None:
+                profile, _ = dump_profile(app.store.dumps.get(trip["dump_id"]))
+            else:
+                profile = board_profile(board[0])
+            _regrade(app, trip, profile)
             n += 1
     return n
+
+
+def set_dump_profile(app: App, actor: Actor, dump_id: int, profile: str | None) -> dict:
+    """Give a dump its own event profile over its board's (None: the board's again); its stored
+    trip is graded again for the profile that now applies, nothing detected again (an admin of
+    its fleet; audit-logged). The dump row."""
+    from backend.usecases.accounts import record
+
+    app.permissions.require(actor, "dump.edit", Resource("dump", dump_id))
+    if profile is not None:
+        _profile(profile)  # an unknown name is Invalid (unknown_profile)
+    with app.store.transaction():
+        before = app.store.dumps.get(dump_id)
+        app.store.dumps.set_profile(dump_id, profile)
+        after = app.store.dumps.get(dump_id)
+        applied, source = dump_profile(after)
+        trip = app.store.trips.for_dump(dump_id)
+        if trip is not None and trip["report"] is not None:
+            _regrade(app, trip, applied)
+        change = {
+            "transport_profile_before": before["transport_profile"],
+            "transport_profile": profile,
+            "applies": f"{applied} (from the {source})",
+        }
+        fleet_id = app.store.accounts.fleet_of("dump", dump_id)
+        record(app, actor, "dump.edit", fleet_id=fleet_id, target=f"dump {dump_id}", **change)
+    return app.store.dumps.get(dump_id)
 
 
 def list_profiles(app: App, actor: Actor) -> list:

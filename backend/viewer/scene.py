@@ -9,7 +9,7 @@ and is turned into the body-to-ENU rotation here, so the view never sees the pap
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import viser
@@ -32,6 +32,8 @@ _VIRIDIS = np.array(
 )
 
 TRAJECTORY_MAX_SEGMENTS = 20_000  # a 4.5 h dump at 5 Hz is 81k samples; the view needs fewer
+VIEW_FROM = np.array([-0.15, -0.8, 0.58]) / np.linalg.norm([-0.15, -0.8, 0.58])  # the first view: from the south, above
+FOCUS_DISTANCE_MODEL_LENGTHS = 6.0  # an event's replay: the camera this far from the box, so it fills the view
 
 
 def speed_colors(speed_mps: np.ndarray, vmin: float, vmax: float) -> np.ndarray:
@@ -94,6 +96,7 @@ class Track:
     pitch_deg: np.ndarray
     heading_deg: np.ndarray
     title: str = ""
+    rest_rings: list[tuple[float, float, float, float]] = field(default_factory=list)  # hold_at_rest's
 
     def __post_init__(self) -> None:
         order = np.argsort(np.asarray(self.t_s, dtype=np.float64), kind="stable")
@@ -154,6 +157,38 @@ def _slerp(q0: np.ndarray, q1: np.ndarray, frac: float) -> np.ndarray:
     return (np.sin((1 - frac) * theta) * q0 + np.sin(frac * theta) * q1) / np.sin(theta)
 
 
+EARTH_RADIUS_M = 6_371_008.8  # IUGG mean radius, the one the stops' fixes are averaged with (usecases/trips.py)
+
+
+def hold_at_rest(series: dict, stops: list[dict]) -> tuple[dict, list[tuple[float, float, float, float]]]:
+    """Where the box stood still, its one averaged position instead of the GPS noise: the
+    samples of `series` (t_s, east_m, north_m, up_m, lat_deg, lon_deg) inside each stop
+    (`from_s`, `to_s`, `mean_lat_deg`, `mean_lon_deg`, `spread_m`) are put at the stop's mean,
+    placed in the track's east/north through a sample inside it (a local tangent plane: well
+    under a millimetre off over a stop's metres); up is their mean. Returns the new east_m,
+    north_m, up_m and a ring (east, north, up, radius = the spread, m) per stop placed."""
+    t = np.asarray(series["t_s"], dtype=np.float64)
+    east, north, up = (np.array(series[k], dtype=np.float64) for k in ("east_m", "north_m", "up_m"))
+    lat, lon = (np.asarray(series[k], dtype=np.float64) for k in ("lat_deg", "lon_deg"))
+    rings = []
+    for stop in stops:
+        inside = (t >= stop["from_s"]) & (t <= stop["to_s"])
+        ok = np.flatnonzero(inside & np.isfinite(east) & np.isfinite(north) & np.isfinite(lat) & np.isfinite(lon))
+        if ok.size == 0:
+            continue
+        ref = ok[0]
+        m_per_deg = np.deg2rad(1.0) * EARTH_RADIUS_M
+        e = east[ref] + (stop["mean_lon_deg"] - lon[ref]) * m_per_deg * np.cos(np.deg2rad(lat[ref]))
+        n = north[ref] + (stop["mean_lat_deg"] - lat[ref]) * m_per_deg
+        finite_up = up[inside][np.isfinite(up[inside])]
+        u = float(np.mean(finite_up)) if finite_up.size else float("nan")
+        east[inside], north[inside] = e, n
+        if np.isfinite(u):
+            up[inside] = u
+        rings.append((float(e), float(n), u, float(stop["spread_m"])))
+    return {"east_m": east, "north_m": north, "up_m": up}, rings
+
+
 def vehicle_mesh(length: float) -> tuple[np.ndarray, np.ndarray]:
     """A wedge-nosed box, longest along body X, so forward is obvious from any side."""
     half_l, half_w, half_h = length / 2, length * 0.22, length * 0.14
@@ -197,6 +232,8 @@ def vehicle_mesh(length: float) -> tuple[np.ndarray, np.ndarray]:
     return v, f
 
 
+RING_SEGMENTS = 48
+RING_RGB = (29, 79, 168)  # a stop's ring: the trace's stop colour
 HIGHLIGHT_RGB = (229, 57, 53)  # the struck face: the red of a "high" event
 _FACE_NAMES = {"front": (0, 1), "back": (0, -1), "left": (1, 1), "right": (1, -1), "top": (2, 1), "bottom": (2, -1)}
 
@@ -236,6 +273,7 @@ class RecordingScene:
     VEHICLE = "/vehicle"  # frame with the body axes; the model hangs below it
     MODEL = "/vehicle/model"
     HIGHLIGHT = "/vehicle/struck_face"  # the face an event struck, shown over the model
+    REST_RINGS = "/stops"  # each stop's averaged position and the ring of its spread
 
     def __init__(self, server: viser.ViserServer, track: Track):
         self.server = server
@@ -243,6 +281,7 @@ class RecordingScene:
         self.t_s = float(track.t_s[0])
         self.follow = False
         self.highlighted_face: str | None = None  # as given to highlight_face
+        self.focused_on_m: np.ndarray | None = None  # where focus() last put the cameras' look_at
         self._highlight = None
         pos = track.positions
         finite = np.isfinite(pos).all(axis=1)
@@ -269,6 +308,7 @@ class RecordingScene:
             rgb = speed_colors(track.speed_mps[idx], *self.speed_range_mps)
             colors = np.stack([rgb[:-1], rgb[1:]], axis=1)
             scene.add_line_segments(self.TRAJECTORY, segs, colors, thickness=3.0, thickness_units="screen")
+        self._rest_rings(track.rest_rings, lo)
         marker = self.model_length_m * 0.18
         scene.add_icosphere("/start", radius=marker, color=(46, 160, 67), position=tuple(pts[0]))
         scene.add_icosphere("/end", radius=marker, color=(207, 34, 46), position=tuple(pts[-1]))
@@ -300,18 +340,33 @@ class RecordingScene:
         cam.look_at = tuple(float(c) for c in centre)
         # From the south and above, far enough that the whole extent fits the field of view.
         cam.fov = np.radians(55.0)
-        direction = np.array([-0.15, -0.8, 0.58])
         distance = 0.5 * self.extent_m / np.tan(cam.fov / 2) * 1.25
-        cam.position = tuple(float(v) for v in centre + direction / np.linalg.norm(direction) * distance)
+        cam.position = tuple(float(v) for v in centre + VIEW_FROM * distance)
         cam.up = (0.0, 0.0, 1.0)
         cam.near = max(0.01, self.model_length_m * 0.01)
         cam.far = max(1000.0, self.extent_m * 20)
 
-    def set_time(self, t_s: float, follow: bool | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def _rest_rings(self, rings, lo: np.ndarray) -> None:
+        """Each stop's spread as a ring around its averaged position (RING_SEGMENTS chords)."""
+        for i, (e, n, u, radius_m) in enumerate(rings):
+            z = u if np.isfinite(u) else float(lo[2])
+            r = max(radius_m, self.model_length_m * 0.05)
+            a = np.linspace(0.0, 2 * np.pi, RING_SEGMENTS + 1)
+            pts = np.column_stack([e + r * np.cos(a), n + r * np.sin(a), np.full(a.size, z)]).astype(np.float32)
+            segs = np.stack([pts[:-1], pts[1:]], axis=1)
+            self.server.scene.add_line_segments(
+                f"{self.REST_RINGS}/{i}", segs, np.full((RING_SEGMENTS, 2, 3), RING_RGB, dtype=np.uint8), thickness=2.0
+            )
+            self.server.scene.add_icosphere(
+                f"{self.REST_RINGS}/{i}/mean", radius=self.model_length_m * 0.06, color=RING_RGB, position=(e, n, z)
+            )
+
+    def set_time(self, t_s: float, follow: bool | None = None, focus: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Put the model where and how the vehicle was at t_s (s since the recording start).
 
         With `follow` on, every connected camera keeps its offset from the model and moves
-        with it, so a small model on a long track stays in view."""
+        with it, so a small model on a long track stays in view; `focus` first brings the
+        cameras close to the model (focus())."""
         if follow is not None:
             self.follow = bool(follow)
         position, wxyz = self.track.pose_at(t_s)
@@ -319,6 +374,8 @@ class RecordingScene:
         with self.server.atomic():
             self.vehicle.position = position
             self.vehicle.wxyz = wxyz
+        if focus:
+            self.focus()
         if self.follow:
             for client in self.server.get_clients().values():
                 cam = client.camera
@@ -328,6 +385,28 @@ class RecordingScene:
                     cam.position = position + offset
                     cam.look_at = position
         return position, wxyz
+
+    def focus(self) -> np.ndarray:
+        """Move every camera to the model where it is now, FOCUS_DISTANCE_MODEL_LENGTHS away
+        along the camera's own line of sight (so the view turns no further than it must), for
+        an event's replay: the box and its struck face fill the view instead of a dot on the
+        whole track. Clients that connect later start there too. Returns the point looked at."""
+        target = np.asarray(self.vehicle.position, dtype=np.float64)
+        distance = self.model_length_m * FOCUS_DISTANCE_MODEL_LENGTHS
+
+        def place(cam) -> None:
+            sight = np.asarray(cam.position, dtype=np.float64) - np.asarray(cam.look_at, dtype=np.float64)
+            norm = float(np.linalg.norm(sight))
+            direction = sight / norm if norm > 1e-9 else VIEW_FROM
+            cam.position = tuple(float(v) for v in target + direction * distance)
+            cam.look_at = tuple(float(v) for v in target)
+
+        place(self.server.initial_camera)
+        for client in self.server.get_clients().values():
+            with client.atomic():
+                place(client.camera)
+        self.focused_on_m = target
+        return target
 
     def highlight_face(self, face: str | None) -> str | None:
         """Show the face an event struck (transport's name, e.g. "bottom (-Z)") in red over the

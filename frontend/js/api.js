@@ -167,6 +167,16 @@ export const api = {
    */
   editBoard: (serial, patch) => ok(client.PATCH("/api/boards/{serial}", { params: { path: { serial } }, body: patch })),
 
+  /**
+   * Set or clear a dump's own event profile (admins); its stored trip is graded again.
+   * @param {number} id
+   * @param {import("../types/openapi").components["schemas"]["DumpPatch"]} patch
+   */
+  editDump: (id, patch) => ok(client.PATCH("/api/dumps/{dump_id}", { params: { path: { dump_id: id } }, body: patch })),
+
+  /** The named event profiles, the default first. */
+  profiles: () => ok(client.GET("/api/profiles")),
+
   /** @param {number} serial */
   calibrationHistory: (serial) => ok(client.GET("/api/boards/{serial}/calibration-history", { params: { path: { serial } } })),
 
@@ -224,6 +234,8 @@ export const api = {
 
   /** The dump's stored trip: segments, legs, stops, events, idle spans, verdict and track. @param {number} id @returns {Promise<Trip>} */
   trip: (id) => ok(client.GET("/api/dumps/{dump_id}/trip", { params: { path: { dump_id: id } } })),
+  /** The trip a recording is part of (its dump's, or a live session's own). @param {number} id @returns {Promise<Trip>} */
+  recordingTrip: (id) => ok(client.GET("/api/recordings/{recording_id}/trip", { params: { path: { recording_id: id } } })),
 
   /** @param {number} id */
   eventExportPaths: (id) => ({

@@ -53,7 +53,7 @@ export class TimeGroup {
     this.hovered = null; // the chart under the mouse, if any
     this.zooming = false;
     this.bands = []; // [{from_s, to_s, kind: "segment"|"gap", label}]
-    /** @type {{id: number | string, t_s: number, letter: string, color: string, ink?: string, title: string, selected?: boolean}[]} */
+    /** @type {{id: number | string, t_s: number, letter: string, color: string, ink?: string, title: string, selected?: boolean, reviewed?: boolean}[]} */
     this.marks = []; // events on the time axis (setMarks)
     /** @type {((id: number | string) => void) | null} */
     this.onMark = null;
@@ -112,8 +112,8 @@ export class TimeGroup {
   }
 
   /**
-   * Events on every chart's time axis: a flag (letter by kind, colour by severity) over a
-   * dashed line, its label on hover; a click on a flag calls `onMark(id)` (the id as a string).
+   * Events on every chart's time axis: a flag (letter by kind, colour by severity; hollow with a
+   * check once reviewed) over a dashed line, its label on hover; a click on a flag calls `onMark(id)` (the id as a string).
    * @param {TimeGroup["marks"]} marks @param {(id: string) => void} [onMark]
    */
   setMarks(marks, onMark) {
@@ -127,7 +127,7 @@ export class TimeGroup {
     if (!host) return;
     if (rebuild || host.childElementCount !== this.marks.length) {
       host.innerHTML = this.marks
-        .map((m) => `<div class="event-mark${m.selected ? " selected" : ""}" data-id="${esc(String(m.id))}">`
+        .map((m) => `<div class="event-mark${m.selected ? " selected" : ""}${m.reviewed ? " reviewed" : ""}" data-id="${esc(String(m.id))}">`
           + `<span class="flag" role="button" tabindex="-1" aria-label="${esc(m.title)}">${esc(m.letter)}</span><span class="tip">${esc(m.title)}</span></div>`)
         .join("");
       // colours through the CSSOM: the page's Content-Security-Policy refuses style attributes in markup
@@ -366,6 +366,9 @@ export function gridSizes(rightHost, leftHost) {
  * Fig 5: the GPS track in local east/north metres, equal scale on both axes, start and end
  * marked, arrows along it for the direction of travel, and a marker at the cursor time.
  * `track`: {t, east, north, lat, lon}. `onHoverTime(t|null)` when the mouse is near the track.
+ * `setStops`: where the box stood still the track is the stop's one averaged position with a
+ * circle of its spread, not the GPS noise of the fixes there. `setMarks`: the events where they
+ * happened (a flag each, as on the time charts; a click calls `onMark(id)`).
  */
 /**
  * @param {HTMLElement} host
@@ -375,11 +378,33 @@ export function gridSizes(rightHost, leftHost) {
 export function traceChart(host, track, { width, height, onHoverTime, onPick }) {
   const state = { marker: null, window: null, hoverIdx: null };
   let n = track.t.length;
+  /** @type {{from_s: number, to_s: number, east: number, north: number, spread_m: number, title: string}[]} */
+  let stops = [];
+  /** The samples as drawn: inside a stop, the stop's averaged position. */
+  let shown = { east: track.east, north: track.north };
+  /** @type {{id: number | string, east: number, north: number, letter: string, color: string, ink?: string, title: string, selected?: boolean, reviewed?: boolean}[]} */
+  let marks = [];
+  /** @type {((id: string) => void) | null} */
+  let onMark = null;
+
+  function atRest() {
+    if (!stops.length) return { east: track.east, north: track.north };
+    const east = track.east.slice(), north = track.north.slice();
+    for (const st of stops) {
+      for (let i = 0; i < n; i++) {
+        if (track.t[i] >= st.from_s && track.t[i] <= st.to_s && Number.isFinite(east[i]) && Number.isFinite(north[i])) {
+          east[i] = st.east;
+          north[i] = st.north;
+        }
+      }
+    }
+    return { east, north };
+  }
 
   function fitRange(i0, i1) {
     let xmin = Infinity, xmax = -Infinity, ymin = Infinity, ymax = -Infinity;
     for (let i = i0; i <= i1; i++) {
-      const x = track.east[i], y = track.north[i];
+      const x = shown.east[i], y = shown.north[i];
       if (x == null || y == null || !Number.isFinite(x) || !Number.isFinite(y)) continue;
       if (x < xmin) xmin = x;
       if (x > xmax) xmax = x;
@@ -409,7 +434,7 @@ export function traceChart(host, track, { width, height, onHoverTime, onPick }) 
     const p = new Path2D();
     let pen = false;
     for (let i = 0; i < n; i++) {
-      const x = track.east[i], y = track.north[i];
+      const x = shown.east[i], y = shown.north[i];
       if (x == null || y == null || !Number.isFinite(x) || !Number.isFinite(y)) {
         pen = false;
         continue;
@@ -425,9 +450,9 @@ export function traceChart(host, track, { width, height, onHoverTime, onPick }) 
   function drawOverlay(u) {
     const ctx = u.ctx;
     const r = uPlot.pxRatio;
-    const X = (i) => u.valToPos(track.east[i], "x", true);
-    const Y = (i) => u.valToPos(track.north[i], "y", true);
-    const ok = (i) => Number.isFinite(track.east[i]) && Number.isFinite(track.north[i]);
+    const X = (i) => u.valToPos(shown.east[i], "x", true);
+    const Y = (i) => u.valToPos(shown.north[i], "y", true);
+    const ok = (i) => Number.isFinite(shown.east[i]) && Number.isFinite(shown.north[i]);
     ctx.save();
     ctx.beginPath();
     ctx.rect(u.bbox.left, u.bbox.top, u.bbox.width, u.bbox.height);
@@ -503,6 +528,24 @@ export function traceChart(host, track, { width, height, onHoverTime, onPick }) 
       ctx.fillText(label, X(i) + dx, Y(i) + dy);
       ctx.textAlign = "left";
     };
+    // Stops: the averaged position, and a circle as wide as the fixes' spread (RMS distance)
+    for (const st of stops) {
+      const cx = u.valToPos(st.east, "x", true), cy = u.valToPos(st.north, "y", true);
+      const rad = Math.abs(u.valToPos(st.east + st.spread_m, "x", true) - cx);
+      ctx.fillStyle = "rgba(47, 111, 222, 0.12)";
+      ctx.strokeStyle = "rgba(29, 79, 168, 0.8)";
+      ctx.lineWidth = 1.2 * r;
+      ctx.setLineDash([4 * r, 3 * r]);
+      ctx.beginPath();
+      ctx.arc(cx, cy, Math.max(rad, 3 * r), 0, 2 * Math.PI);
+      ctx.fill();
+      ctx.stroke();
+      ctx.setLineDash([]);
+      ctx.fillStyle = "#1d4fa8";
+      ctx.beginPath();
+      ctx.arc(cx, cy, 3.5 * r, 0, 2 * Math.PI);
+      ctx.fill();
+    }
     if (first != null) dot(first, "#1f8a4c", "start", -1);
     if (last != null && last !== first) dot(last, "#c62828", "end", 1);
     // The cursor time.
@@ -521,6 +564,29 @@ export function traceChart(host, track, { width, height, onHoverTime, onPick }) 
     ctx.restore();
   }
 
+  /** The event flags over the plot, where each event happened (placed after each draw). */
+  function placeMarks() {
+    const holder = marksEl;
+    if (!holder || !u) return;
+    const w = u.over.clientWidth, h = u.over.clientHeight;
+    /** @type {{x: number, y: number, lane: number}[]} flags placed so far: one closer than MARK_PX goes a lane up */
+    const placed = [];
+    marks.forEach((m, i) => {
+      const el = /** @type {HTMLElement} */ (holder.children[i]);
+      if (!el) return;
+      const x = u.valToPos(m.east, "x"), y = u.valToPos(m.north, "y");
+      const inside = Number.isFinite(x) && Number.isFinite(y) && x >= 0 && x <= w && y >= 0 && y <= h;
+      el.style.display = inside ? "block" : "none";
+      if (!inside) return;
+      let lane = 0;
+      while (placed.some((p) => p.lane === lane && Math.abs(p.x - x) < MARK_PX + 6 && Math.abs(p.y - y) < MARK_PX)) lane++;
+      placed.push({ x, y, lane });
+      el.style.left = `${x}px`;
+      el.style.top = `${y}px`;
+      el.style.setProperty("--lane", String(lane));
+    });
+  }
+
   let box = fitRange(0, n - 1);
   const opts = {
     mode: 2,
@@ -532,10 +598,12 @@ export function traceChart(host, track, { width, height, onHoverTime, onPick }) 
     legend: { show: false },
     axes: [axis("east (m)"), axis("north (m)", { size: 62 })],
     series: [{}, { label: "track", stroke: "rgba(47, 111, 222, 0.55)", width: 1.6, paths: trackPath, points: { show: false } }],
-    hooks: { draw: [drawOverlay], ready: [() => refit()] },
+    hooks: { draw: [drawOverlay, () => placeMarks()], ready: [() => refit()] },
   };
-  const data = [null, [track.east, track.north]];
+  const data = [null, [shown.east, shown.north]];
   let u = null;
+  /** @type {HTMLElement | null} */
+  let marksEl = null;
   function refit() {
     if (!u) return;
     const r = aspectRange(u, box);
@@ -545,6 +613,21 @@ export function traceChart(host, track, { width, height, onHoverTime, onPick }) 
     });
   }
   u = new uPlot(/** @type {any} */ (opts), /** @type {any} */ (data), host);
+  marksEl = document.createElement("div");
+  marksEl.className = "trace-marks";
+  // a flag is clicked, not the track under it: keep its presses from the trace's own click
+  for (const type of ["mousedown", "mouseup", "mousemove"]) {
+    marksEl.addEventListener(type, (e) => {
+      if (/** @type {HTMLElement} */ (e.target).closest(".flag")) e.stopPropagation();
+    });
+  }
+  marksEl.addEventListener("click", (e) => {
+    const mark = /** @type {HTMLElement} */ (e.target).closest(".trace-mark");
+    if (!mark) return;
+    e.stopPropagation();
+    if (onMark) onMark(/** @type {string} */ (/** @type {HTMLElement} */ (mark).dataset.id));
+  });
+  u.over.append(marksEl);
   refit();
 
   // Hovering near the track moves the shared cursor to that moment.
@@ -554,8 +637,8 @@ export function traceChart(host, track, { width, height, onHoverTime, onPick }) 
     let best = null, bestD = 14 * 14;
     const stride = Math.max(1, Math.floor(n / 4000));
     for (let i = 0; i < n; i += stride) {
-      if (!Number.isFinite(track.east[i]) || !Number.isFinite(track.north[i])) continue;
-      const dx = u.valToPos(track.east[i], "x") - px, dy = u.valToPos(track.north[i], "y") - py;
+      if (!Number.isFinite(shown.east[i]) || !Number.isFinite(shown.north[i])) continue;
+      const dx = u.valToPos(shown.east[i], "x") - px, dy = u.valToPos(shown.north[i], "y") - py;
       const d = dx * dx + dy * dy;
       if (d < bestD) {
         bestD = d;
@@ -585,9 +668,44 @@ export function traceChart(host, track, { width, height, onHoverTime, onPick }) 
     setTrack(next) {
       track = next;
       n = track.t.length;
+      shown = atRest();
       if (!state.window) box = fitRange(0, n - 1);
-      u.setData(/** @type {any} */ ([null, [track.east, track.north]]), false);
+      u.setData(/** @type {any} */ ([null, [shown.east, shown.north]]), false);
       refit();
+    },
+    /**
+     * Where the box stood still: each stop's span on the t axis, its averaged position (east,
+     * north, m) and its spread (m); the samples inside are drawn at that position.
+     * @param {typeof stops} next
+     */
+    setStops(next) {
+      stops = next || [];
+      shown = atRest();
+      if (!state.window) box = fitRange(0, n - 1);
+      u.setData(/** @type {any} */ ([null, [shown.east, shown.north]]), false);
+      refit();
+    },
+    /** The drawn position at sample i (a stop's averaged one inside a stop). @param {number} i */
+    shownAt(i) {
+      return { east: shown.east[i], north: shown.north[i] };
+    },
+    /** Event flags at their places (letter by kind, colour by severity, label on hover).
+     * @param {typeof marks} next @param {(id: string) => void} [handler] */
+    setMarks(next, handler) {
+      marks = next || [];
+      if (handler) onMark = handler;
+      if (!marksEl) return;
+      marksEl.innerHTML = marks
+        .map((m) => `<div class="trace-mark${m.selected ? " selected" : ""}${m.reviewed ? " reviewed" : ""}" data-id="${esc(String(m.id))}">`
+          + `<span class="flag" role="button" tabindex="-1" aria-label="${esc(m.title)}">${esc(m.letter)}</span><span class="tip">${esc(m.title)}</span></div>`)
+        .join("");
+      // colours through the CSSOM: the page's Content-Security-Policy refuses style attributes in markup
+      marks.forEach((m, i) => {
+        const el = /** @type {HTMLElement} */ (marksEl.children[i]);
+        el.style.setProperty("--sev", m.color);
+        el.style.setProperty("--sev-ink", m.ink || "#fff");
+      });
+      placeMarks();
     },
     get length() {
       return n;

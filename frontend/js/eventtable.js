@@ -1,12 +1,12 @@
 // The trip's event table: sortable by any column, filtered by kind and severity (kept in the
 // URL), the figures with their units and how they were obtained ("indicative (5 Hz)",
 // ">= 1.7 g (saturated)"), the place and the UTC time; a row selects the event (map, time axis)
-// and links to the recording at that moment; "reviewed" and a note per event are saved through
-// the API.
+// and links to the recording at that moment; "reviewed" and a note per event (review.js, the
+// same as on the recording page).
 
-import { api } from "./api.js";
 import { duration, esc, num, utc } from "./format.js";
 import { KINDS, SEVERITIES, kindStyle } from "./tripmap.js";
+import { canReview, reviewHtml, wireReview } from "./review.js";
 
 /** @typedef {import("./contract.js").TripEvent} TripEvent */
 
@@ -108,13 +108,15 @@ export class EventTable {
       const tr = e.target.closest("tr[data-event]");
       if (tr) this.opts.onSelect(Number(tr.dataset.event));
     });
-    body.addEventListener("change", (e) => {
-      const box = e.target.closest("input[name=reviewed]");
-      if (box) this.saveReview(Number(box.closest("tr").dataset.event));
-    });
-    body.addEventListener("click", (e) => {
-      const btn = e.target.closest("button[name=save-note]");
-      if (btn) this.saveReview(Number(btn.closest("tr").dataset.event));
+    this.editable = canReview();
+    wireReview(body, {
+      rowSelector: "tr[data-event]",
+      idOf: (tr) => Number(tr.dataset.event),
+      onSaved: (saved) => {
+        const i = this.events.findIndex((e) => e.id === saved.id);
+        if (i >= 0) this.events[i] = saved;
+        this.host.querySelector(`tr[data-event="${saved.id}"]`)?.classList.toggle("reviewed", saved.review.reviewed);
+      },
     });
   }
 
@@ -184,7 +186,7 @@ export class EventTable {
     const k = kindStyle(e.kind);
     const link = recordingLink(e);
     const verdict = e.verdict === "fail" ? "bad" : e.verdict === "pass" ? "ok" : "warn";
-    return `<tr class="link" data-event="${e.id}" data-kind="${esc(e.kind)}" data-severity="${esc(e.severity)}">
+    return `<tr class="link${e.review.reviewed ? " reviewed" : ""}" data-event="${e.id}" data-kind="${esc(e.kind)}" data-severity="${esc(e.severity)}">
       <td class="mono" title="trip time ${esc(duration(e.t_s))}">${esc(e.utc_ms != null ? utc(e.utc_ms) : `+${duration(e.t_s)} (clock not set)`)}</td>
       <td><span class="ev-mark sev-${esc(e.severity)}">${k.letter}</span> ${esc(k.label)}</td>
       <td><span class="sev-dot sev-${esc(e.severity)}"></span>${esc(e.severity)}</td>
@@ -192,30 +194,7 @@ export class EventTable {
       <td><b class="figure">${esc(e.label)}</b><div class="quality muted">${qualityText(e)}</div></td>
       <td class="details">${figuresText(e)}</td>
       <td>${esc(placeText(e))}</td>
-      <td class="review"><label title="Mark as reviewed"><input type="checkbox" name="reviewed" ${e.review.reviewed ? "checked" : ""}> reviewed</label>
-        <input type="text" name="note" maxlength="4000" placeholder="note" value="${esc(e.review.note)}" aria-label="Note on this event">
-        <button type="button" name="save-note">Save</button> <span class="saved muted"></span></td>
+      <td class="review">${reviewHtml(e, this.editable)}</td>
       <td>${link ? `<a href="${link}" title="The recording at this moment">recording</a>` : "–"}</td></tr>`;
-  }
-
-  /** @param {number} id */
-  async saveReview(id) {
-    const tr = this.host.querySelector(`tr[data-event="${id}"]`);
-    if (!tr) return;
-    const reviewed = tr.querySelector("input[name=reviewed]").checked;
-    const note = tr.querySelector("input[name=note]").value;
-    const status = tr.querySelector(".saved");
-    status.textContent = "saving…";
-    status.classList.remove("bad");
-    try {
-      const saved = await api.reviewEvent(id, { reviewed, note });
-      const i = this.events.findIndex((e) => e.id === id);
-      if (i >= 0) this.events[i] = saved;
-      status.textContent = "saved";
-    } catch (err) {
-      // What the reviewer typed stays in the field; only the failure is said.
-      status.textContent = `not saved: ${err.message}`;
-      status.classList.add("bad");
-    }
   }
 }

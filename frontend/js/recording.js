@@ -13,6 +13,7 @@ import { PANELS, TRACE, SHOWN_FIELDS, FIELD_CHARTS, formatValue, panelsFor, fiel
 import { burstChart, burstRow, burstFigures, burstReason } from "./burst_chart.js";
 import { eventMarks, eventListHtml, paintSeverities, eventSpan, eventTitle, REPLAY_BEFORE_S, REPLAY_AFTER_S, ZOOM_MARGIN_S } from "./recording_events.js";
 import { Viewer3D } from "./viewer3d.js";
+import { canReview, wireReview } from "./review.js";
 import { replaceParams } from "./url.js";
 import { boardLabel } from "./fleet.js";
 import { store } from "./store.js";
@@ -25,6 +26,7 @@ import { store } from "./store.js";
  * @typedef {import("./contract.js").Event} Event
  */
 
+const EARTH_RADIUS_M = 6_371_008.8; // IUGG mean radius, as the service's stop means (backend/usecases/trips.py)
 export const SERIES_POINTS = 3000; // per chart; the API downsamples (MinMax-LTTB) to about this
 const SPEEDS = [0.5, 1, 2, 5, 10, 30, 60];
 
@@ -295,6 +297,42 @@ export async function mount(el, { match, params }) {
     onPick: (tt) => setPlayhead(tt, true),
   });
 
+  // ---------------- where the box stood still: one averaged position with its spread
+  /**
+   * The trip's stops (and the rest of a stationary segment) on this recording's axis, each at
+   * the mean of its GPS fixes (GET .../trip: mean_lat_deg, mean_lon_deg, spread_m), placed in
+   * the trace's east/north metres through the nearest sample inside it (a local tangent plane:
+   * well under a millimetre off for a stop's few metres).
+   * @param {import("./contract.js").Trip} trip
+   */
+  function stopsOnTrace(trip) {
+    const seg = trip.segments.find((sg) => sg.recording_id === id);
+    if (!seg) return [];
+    const toRec = (/** @type {number} */ ts) => ts - seg.start_s + seg.t0_recording_s;
+    const out = [];
+    for (const st of trip.stops) {
+      if (!st.n_fixes || st.mean_lat_deg == null || st.mean_lon_deg == null || st.spread_m == null) continue;
+      const from_s = toRec(Math.max(st.start_s, seg.start_s)), to_s = toRec(Math.min(st.end_s, seg.end_s));
+      if (to_s < from_s) continue;
+      const i0 = nearestIndex(t, from_s), i1 = nearestIndex(t, to_s);
+      let ref = -1;
+      for (let i = i0; i <= i1 && ref < 0; i++) if ([lat[i], lon[i], east[i], north[i]].every((v) => v != null && Number.isFinite(v))) ref = i;
+      if (ref < 0) continue;
+      const mPerDeg = (Math.PI / 180) * EARTH_RADIUS_M;
+      out.push({
+        from_s,
+        to_s,
+        east: /** @type {number} */ (east[ref]) + (st.mean_lon_deg - /** @type {number} */ (lon[ref])) * mPerDeg * Math.cos((/** @type {number} */ (lat[ref]) * Math.PI) / 180),
+        north: /** @type {number} */ (north[ref]) + (st.mean_lat_deg - /** @type {number} */ (lat[ref])) * mPerDeg,
+        spread_m: st.spread_m,
+        title: `stop ${duration(st.duration_s)}: ${st.n_fixes} fixes within ± ${num(st.spread_m, 1)} m`,
+      });
+    }
+    return out;
+  }
+  /** @type {ReturnType<typeof stopsOnTrace>} */
+  let restStops = [];
+
   // ---------------- this segment and its gaps on the time axis
   /** @type {{from_s: number, to_s: number, kind: "segment" | "gap"}[]} */
   const bands = [{ from_s: tStart, to_s: tEnd, kind: "segment" }];
@@ -361,7 +399,7 @@ export async function mount(el, { match, params }) {
   function showTime() {
     const tt = shownTime();
     const r = readoutAt(tt);
-    trace.setMarker({ east: r.east, north: r.north });
+    trace.setMarker(trace.shownAt(r.i)); // at a stop, its averaged position (the readout keeps the fix)
     const at = utcAt(tt);
     el.querySelector(`#${TRACE.id} .readout`).textContent = `${clock(tt - tStart, true)}${at ? " · " + at : ""} · ${latlon(r.lat, r.lon)} · E ${formatValue("east_m", r.east)}, N ${formatValue("north_m", r.north)}`;
     el.querySelector("#view3d .readout").textContent = ["roll_deg", "pitch_deg", "heading_deg", "speed_mps"]
@@ -424,7 +462,11 @@ export async function mount(el, { match, params }) {
   }
   /** @param {boolean} on @param {{to: number, rest: number} | null} [replay] an event's replay window */
   function setPlaying(on, replay = null) {
+    const wasReplay = state.replay != null;
     state.replay = on ? replay : null;
+    // an event's replay: the camera rides with the box; after it, the user's "follow" again
+    if (on && replay) viewer.setFollow(true);
+    else if (wasReplay) viewer.setFollow(/** @type {HTMLInputElement} */ (el.querySelector(".replay .follow")).checked);
     if (on && !replay && state.t >= tEnd) setPlayhead(tStart);
     state.playing = on;
     playBtn.textContent = on ? "❚❚ Pause" : "▶ Play";
@@ -528,16 +570,41 @@ export async function mount(el, { match, params }) {
   /** @type {Event[]} */
   let events = [];
   const eventsPanel = /** @type {HTMLElement} */ (el.querySelector("#events"));
+  const editable = canReview();
+  const eventList = /** @type {HTMLElement} */ (eventsPanel.querySelector(".event-list"));
+  /** The flags on the time axis (and on the trace): after a selection or a review. */
+  function showMarks() {
+    const marks = eventMarks(events, state.event);
+    group.setMarks(marks, (mid) => selectEvent(Number(mid)));
+    // the same flags on Fig 5, where each event happened (the track's drawn position then)
+    const placed = marks
+      .map((m) => ({ ...m, ...trace.shownAt(nearestIndex(t, m.t_s)) }))
+      .filter((m) => Number.isFinite(m.east) && Number.isFinite(m.north));
+    trace.setMarks(placed, (mid) => selectEvent(Number(mid)));
+  }
   function showEvents() {
-    group.setMarks(eventMarks(events, state.event), (mid) => selectEvent(Number(mid)));
-    const list = /** @type {HTMLElement} */ (eventsPanel.querySelector(".event-list"));
-    list.innerHTML = eventListHtml(events, state.event);
-    paintSeverities(list);
+    showMarks();
+    eventList.innerHTML = eventListHtml(events, state.event, editable);
+    paintSeverities(eventList);
     eventsPanel.dataset.count = String(events.length);
+  }
+  /** Mark the selected row without drawing the list again (a note being typed stays). */
+  function markSelectedRow() {
+    eventList.querySelectorAll("tr.event-row").forEach((tr) => tr.classList.toggle("selected", Number(/** @type {HTMLElement} */ (tr).dataset.eventId) === state.event));
   }
   eventsPanel.addEventListener("click", (e) => {
     const go = /** @type {HTMLElement} */ (e.target).closest(".event-go");
     if (go) selectEvent(Number(/** @type {HTMLElement} */ (go).dataset.eventId));
+  });
+  wireReview(eventList, {
+    rowSelector: "tr.event-row",
+    idOf: (tr) => Number(tr.dataset.eventId),
+    onSaved: (saved) => {
+      const i = events.findIndex((x) => x.id === saved.id);
+      if (i >= 0) events[i] = { ...events[i], review: saved.review };
+      eventList.querySelector(`tr.event-row[data-event-id="${saved.id}"]`)?.classList.toggle("reviewed", saved.review.reviewed);
+      showMarks();
+    },
   });
   /**
    * Go to an event: the playhead to it, the charts zoomed around it, its struck face shown on
@@ -550,7 +617,8 @@ export async function mount(el, { match, params }) {
     const span = ev && eventSpan(ev);
     if (!ev || !span) return;
     state.event = ev.id;
-    showEvents();
+    showMarks();
+    markSelectedRow();
     const a = Math.max(tStart, span.start - ZOOM_MARGIN_S), b = Math.min(tEnd, span.end + ZOOM_MARGIN_S);
     if (b > a) group.setZoom(a, b);
     viewer.highlight(ev.struck_face || null);
@@ -561,6 +629,7 @@ export async function mount(el, { match, params }) {
     const to = Math.min(tEnd, span.end + REPLAY_AFTER_S);
     setPlaying(false);
     setPlayhead(from);
+    viewer.focus(from); // the camera to the box, then with it through the replay
     setPlaying(true, { to, rest: span.key });
     const burst = bursts.find((x) => Math.abs(burstTime(x) - span.key) <= 1.0);
     if (burst && burst.burst_index !== state.burst) openBurst(burst.burst_index);
@@ -663,6 +732,13 @@ export async function mount(el, { match, params }) {
     .catch((err) => {
       burstsPanel.querySelector(".burst-list").innerHTML = `<li class="warn">The bursts could not be loaded: ${esc(err.message)}</li>`;
     })
+    .then(() => api.recordingTrip(id).catch(() => null)) // no trip yet (live, still fused): the raw trace
+    .then((trip) => {
+      restStops = trip ? stopsOnTrace(trip) : [];
+      trace.setStops(restStops);
+      el.querySelector(`#${TRACE.id}`).dataset.stops = String(restStops.length);
+      showTime();
+    })
     .then(() => api.recordingEvents(id))
     .then((list) => {
       events = list;
@@ -690,7 +766,7 @@ export async function mount(el, { match, params }) {
 
   // For the browser tests and for people poking at the page from the console.
   window.mrec = Object.assign(window.mrec || {}, {
-    recording: { id, charts, fieldCharts, trace, group, viewer, state, setPlayhead, setPlaying, selectEvent, openBurst, addFieldChart, points: t.length, events: () => events, bursts: () => bursts },
+    recording: { id, charts, fieldCharts, trace, group, viewer, state, setPlayhead, setPlaying, selectEvent, openBurst, addFieldChart, points: t.length, events: () => events, bursts: () => bursts, stops: () => restStops },
   });
 
   return {

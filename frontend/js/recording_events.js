@@ -4,6 +4,7 @@
 // to and the 3D view replays (before, impact, after).
 
 import { esc, num } from "./format.js";
+import { reviewHtml } from "./review.js";
 
 /** @typedef {import("./contract.js").Event} Event */
 
@@ -62,8 +63,9 @@ export function eventMarks(events, selectedId) {
       letter: kindStyle(ev).letter,
       color: severityStyle(ev).color,
       ink: severityStyle(ev).ink,
-      title: eventTitle(ev),
+      title: `${eventTitle(ev)}${ev.review?.reviewed ? " · reviewed" : ""}`,
       selected: ev.id === selectedId,
+      reviewed: Boolean(ev.review?.reviewed),
     }));
 }
 
@@ -102,24 +104,25 @@ export function paintSeverities(root) {
 }
 
 /**
- * The list under the charts: one row per event in time order, a button that selects it.
- * @param {Event[]} events @param {number | null} selectedId
+ * The list under the charts: one row per event in time order, a button that selects it, and its
+ * review (review.js: editable for a reviewer, read-only for anyone else).
+ * @param {Event[]} events @param {number | null} selectedId @param {boolean} editable
  */
-export function eventListHtml(events, selectedId) {
+export function eventListHtml(events, selectedId, editable) {
   if (!events.length) return `<p class="muted">No shocks, drops or tilts were detected in this recording.</p>`;
   const rows = [...events]
     .sort((a, b) => (a.t_recording_s ?? a.t_s) - (b.t_recording_s ?? b.t_s))
     .map((ev) => {
       const k = kindStyle(ev), s = severityStyle(ev);
       const span = eventSpan(ev);
-      return `<tr class="event-row${ev.id === selectedId ? " selected" : ""}" data-event-id="${ev.id}" data-kind="${esc(ev.kind)}" data-severity="${esc(ev.severity)}">
+      return `<tr class="event-row${ev.id === selectedId ? " selected" : ""}${ev.review?.reviewed ? " reviewed" : ""}" data-event-id="${ev.id}" data-kind="${esc(ev.kind)}" data-severity="${esc(ev.severity)}">
         <td><button type="button" class="event-go" data-event-id="${ev.id}" title="Go there: cursor, charts and the 3D replay"><i class="sev" data-bg="${esc(s.color)}" data-ink="${esc(s.ink)}">${esc(k.letter)}</i> ${esc(k.text)}</button></td>
         <td class="mono">${span ? esc(num(span.key, 1)) + " s" : "–"}</td>
         <td>${esc(ev.severity)}</td>
         <td>${esc(ev.label || "")}</td>
         <td>${esc(ev.struck_face || ev.side_up || "")}</td>
         <td class="muted">${esc(eventFigures(ev))}</td>
-        <td>${ev.review && ev.review.reviewed ? "reviewed" : ""}</td></tr>`;
+        <td class="review">${reviewHtml(ev, editable)}</td></tr>`;
     })
     .join("");
   return `<table class="events-table"><thead><tr><th>kind</th><th>time</th><th>severity</th><th>figure</th><th>face / side up</th><th>figures</th><th>review</th></tr></thead><tbody>${rows}</tbody></table>`;

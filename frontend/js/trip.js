@@ -10,6 +10,7 @@ import { replaceParams } from "./url.js";
 import { TripMap, modeStyle, tileSetting, saveTileSetting, kindStyle, loadBasemap } from "./tripmap.js";
 import { TripAxis } from "./triptime.js";
 import { EventTable, placeText } from "./eventtable.js";
+import { store } from "./store.js";
 
 /**
  * @typedef {import("./contract.js").Trip} Trip
@@ -75,6 +76,32 @@ function verdictHtml(trip) {
   return `<div class="verdict ${cls}" data-testid="verdict"><b>${esc(v ?? "no verdict")}</b> for the <b title="${esc(trip.profile.description)}">${esc(trip.profile.name)}</b> profile · ${why}</div>`;
 }
 
+/** Where the profile comes from, in words. @param {Trip} trip */
+export function profileSourceText(trip) {
+  return {
+    dump: `set on this dump (its board's: ${trip.board_profile})`,
+    board: "its board's",
+    default: "the default (none set on the board or the dump)",
+    request: "asked for in the link",
+  }[trip.profile_source];
+}
+
+/** May whoever is signed in set a dump's profile? (an admin somewhere; the server decides per fleet) */
+function canEditDump() {
+  const me = store.get().user;
+  return Boolean(me && me.kind !== "share" && me.fleets.some((f) => f.role === "admin"));
+}
+
+/** The profile that applies and from where; for an admin, a choice of the dump's own. @param {Trip} trip */
+function profileHtml(trip) {
+  const head = `Judged by the <b class="profile-name">${esc(trip.profile.name)}</b> profile, <span class="profile-source" data-source="${esc(trip.profile_source)}">${esc(profileSourceText(trip))}</span>`;
+  if (!canEditDump() || trip.dump_id == null) return `<div class="profile-setting" data-testid="profile">${head}.</div>`;
+  const own = trip.dump_profile ?? "";
+  return `<div class="profile-setting" data-testid="profile">${head}. <label>This dump's profile
+      <select name="dump-profile"><option value=""${own ? "" : " selected"}>its board's (${esc(trip.board_profile)})</option></select></label>
+      <span class="saved muted" role="status"></span></div>`;
+}
+
 /** @param {Trip} trip */
 function legsTableHtml(trip) {
   if (!trip.legs.length) return `<p class="muted">No legs: the trip has no motion states.</p>`;
@@ -103,10 +130,32 @@ function tileSettingHtml() {
 }
 
 /**
+ * The trip page; after a change that judges the trip again (the dump's profile) it draws itself
+ * again from the API, under the same handle the router holds.
  * @param {HTMLElement} el
  * @param {{match: RegExpMatchArray, params: URLSearchParams}} route
  */
-export async function mount(el, { match, params }) {
+export async function mount(el, route) {
+  /** @type {{update?: (p: URLSearchParams) => void, dispose: () => void}} */
+  let inner;
+  const refresh = async () => {
+    inner.dispose();
+    inner = await mountTrip(el, { match: route.match, params: new URLSearchParams(location.hash.split("?")[1] || "") }, refresh);
+  };
+  inner = await mountTrip(el, route, refresh);
+  return {
+    /** @param {URLSearchParams} p */
+    update: (p) => inner.update?.(p),
+    dispose: () => inner.dispose(),
+  };
+}
+
+/**
+ * @param {HTMLElement} el
+ * @param {{match: RegExpMatchArray, params: URLSearchParams}} route
+ * @param {() => Promise<void>} refresh
+ */
+async function mountTrip(el, { match, params }, refresh) {
   const id = Number(match[1]);
   el.innerHTML = `<p class="muted">Loading the trip of dump ${id}…</p>`;
   performance.mark("mrec:trip-mount");
@@ -137,7 +186,7 @@ export async function mount(el, { match, params }) {
           <span>duration <b>${esc(duration(trip.duration_s))}</b> <span class="muted">(${esc(duration(trip.recorded_s))} recorded)</span></span>
           <span>distance <b>${esc(distanceText(distance))}</b></span>
           <span><b>${esc(plural(trip.segments.length, "segment"))}</b>, ${esc(plural(trip.legs.length, "leg"))}, ${esc(plural(trip.stops.length, "stop"))}, ${esc(plural(trip.events.length, "event"))}</span>
-        </div>${verdictHtml(trip)}</div>
+        </div>${verdictHtml(trip)}${profileHtml(trip)}</div>
       <span class="spacer"></span>
       <div class="exports muted"><a href="${exports.report}" download data-testid="trip-report"><b>Report (PDF)</b></a> · Events: <a href="${exports.csv}" download>CSV</a> · <a href="${exports.geojson}" download>GeoJSON</a></div>
     </div>
@@ -233,6 +282,8 @@ export async function mount(el, { match, params }) {
     location.reload();
   });
 
+  wireProfile(el, id, trip, refresh);
+
   window.mrec = Object.assign(window.mrec || {}, { trip: { data: trip, map, axis, table, select } });
   return {
     update(p) {
@@ -244,4 +295,45 @@ export async function mount(el, { match, params }) {
       if (window.mrec?.trip?.map === map) delete window.mrec.trip;
     },
   };
+}
+
+/**
+ * The admin's choice of the dump's own profile: the profiles' names (GET /api/profiles), and on a
+ * change PATCH the dump, then show the trip judged again (the page reloads its data).
+ * @param {HTMLElement} el @param {number} id @param {Trip} trip @param {() => Promise<void>} refresh
+ */
+function wireProfile(el, id, trip, refresh) {
+  const select = /** @type {HTMLSelectElement | null} */ (el.querySelector("select[name=dump-profile]"));
+  if (!select) return;
+  const status = /** @type {HTMLElement} */ (el.querySelector(".profile-setting .saved"));
+  api
+    .profiles()
+    .then((profiles) => {
+      for (const p of profiles) {
+        const opt = document.createElement("option");
+        opt.value = p.name;
+        opt.textContent = `${p.name}: shock ${p.shock_g} g, drop ${p.drop_m} m, tilt ${p.tilt_deg}°`;
+        opt.title = p.description;
+        opt.selected = p.name === trip.dump_profile;
+        select.append(opt);
+      }
+      select.dataset.ready = "true";
+    })
+    .catch((err) => {
+      status.textContent = `the profiles could not be loaded: ${err.message}`;
+    });
+  select.addEventListener("change", async () => {
+    const name = select.value;
+    status.textContent = "judging the trip again…";
+    status.classList.remove("bad");
+    select.disabled = true;
+    try {
+      await api.editDump(id, name ? { transport_profile: /** @type {any} */ (name), clear_transport_profile: false } : { clear_transport_profile: true });
+      await refresh(); // the trip page again, judged by the profile that now applies
+    } catch (err) {
+      status.textContent = `not changed: ${err.message}`;
+      status.classList.add("bad");
+      select.disabled = false;
+    }
+  });
 }

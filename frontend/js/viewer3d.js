@@ -21,6 +21,7 @@ export class Viewer3D {
     this.lastSent = null;
     this.follow = false;
     this.followChanged = false;
+    this.focusNext = false; // the next time sent brings the cameras close to the model
     this.closed = false;
     this.owned = false; // a session this page opened (and so closes)
     /** @type {HTMLIFrameElement | null} */
@@ -89,6 +90,14 @@ export class Viewer3D {
     });
   }
 
+  /** Move the model to t_s and bring the cameras close to it (an event's replay: the box, not
+   * the whole track, fills the view). @param {number} t_s */
+  focus(t_s) {
+    this.pending = t_s;
+    this.focusNext = true;
+    this.flush();
+  }
+
   /** Cameras follow the model (on) or stay where people put them (off). @param {boolean} on */
   setFollow(on) {
     this.follow = on;
@@ -99,8 +108,12 @@ export class Viewer3D {
 
   flush() {
     if (this.pending == null || !this.ws || this.ws.readyState !== WebSocket.OPEN) return;
-    /** @type {{t_s: number, follow?: boolean}} */
+    /** @type {{t_s: number, follow?: boolean, focus?: boolean}} */
     const msg = { t_s: this.pending };
+    if (this.focusNext) {
+      msg.focus = true;
+      this.focusNext = false;
+    }
     if (this.followChanged || this.follow) {
       msg.follow = Boolean(this.follow);
       this.followChanged = false;

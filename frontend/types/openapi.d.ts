@@ -449,7 +449,12 @@ export interface paths {
         delete: operations["delete_dump_api_dumps__dump_id__delete"];
         options?: never;
         head?: never;
-        patch?: never;
+        /**
+         * Patch Dump
+         * @description Set or clear the dump's own event profile (an admin of its fleet; audited). Its stored
+         *     trip is graded again for the profile that now applies, without detecting again.
+         */
+        patch: operations["patch_dump_api_dumps__dump_id__patch"];
         trace?: never;
     };
     "/api/dumps/{dump_id}/raw": {
@@ -1498,6 +1503,12 @@ export interface components {
              * @description cameras follow the model (kept until changed)
              */
             follow?: boolean | null;
+            /**
+             * Focus
+             * @description bring the cameras close to the model at t_s (an event's replay)
+             * @default false
+             */
+            focus: boolean;
         };
         /**
          * DamageSummary
@@ -1563,6 +1574,11 @@ export interface components {
             /** Trip Profile */
             trip_profile: string | null;
             /**
+             * Transport Profile
+             * @description the dump's own event profile over its board's (null: the board's applies)
+             */
+            transport_profile?: ("fragile" | "standard" | "robust") | null;
+            /**
              * Trip Error
              * @description why the dump has no trip report (detection failed, no records)
              */
@@ -1570,6 +1586,23 @@ export interface components {
             event_counts: components["schemas"]["EventCounts"];
             /** Events Unreviewed */
             events_unreviewed: number;
+        };
+        /**
+         * DumpPatch
+         * @description Only the fields given change.
+         */
+        DumpPatch: {
+            /**
+             * Transport Profile
+             * @description the dump's own event profile, over its board's; its stored trip is judged again
+             */
+            transport_profile?: ("fragile" | "standard" | "robust") | null;
+            /**
+             * Clear Transport Profile
+             * @description true: its board's profile applies again
+             * @default false
+             */
+            clear_transport_profile: boolean;
         };
         /** ErrorBody */
         ErrorBody: {
@@ -2662,7 +2695,25 @@ export interface components {
             events: components["schemas"]["EventOut"][];
             /** Issues */
             issues: components["schemas"]["DataIssueOut"][];
+            /** @description the profile the events are judged by */
             profile: components["schemas"]["ProfileOut"];
+            /**
+             * Profile Source
+             * @description where that profile comes from: ?profile=, the dump's own, its board's, or the default
+             * @enum {string}
+             */
+            profile_source: "request" | "dump" | "board" | "default";
+            /**
+             * Dump Profile
+             * @description the dump's own profile (null: none set, its board's applies)
+             */
+            dump_profile: ("fragile" | "standard" | "robust") | null;
+            /**
+             * Board Profile
+             * @description its board's profile (the default where none is set)
+             * @enum {string}
+             */
+            board_profile: "fragile" | "standard" | "robust";
             /**
              * Verdict
              * @enum {string}
@@ -2706,6 +2757,12 @@ export interface components {
             start_s: number;
             /** End S */
             end_s: number;
+            /**
+             * T0 Recording S
+             * @description the recording's t_s at the segment's start: trip time t is t - start_s + this there
+             * @default 0
+             */
+            t0_recording_s: number;
             /** Start Utc Ms */
             start_utc_ms: number | null;
             /** End Utc Ms */
@@ -5366,6 +5423,77 @@ export interface operations {
             };
             /** @description Conflict */
             409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    patch_dump_api_dumps__dump_id__patch: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                dump_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["DumpPatch"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Dump"];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unauthorized */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
                 headers: {
                     [name: string]: unknown;
                 };

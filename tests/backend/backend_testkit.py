@@ -130,6 +130,7 @@ def process_queue(settings) -> int:
 # before the check under test (the permission check, the sign-in).
 ROUTE_BODIES = {
     ("PATCH", "/api/boards/{serial}"): {"name": "x"},
+    ("PATCH", "/api/dumps/{dump_id}"): {"transport_profile": "fragile"},
     ("PUT", "/api/boards/{serial}/calibration"): {},
     ("POST", "/api/live/sessions"): {"port": "loop://"},
     ("POST", "/api/live/sessions/{session_id}/stream"): {"rate_hz": 10},

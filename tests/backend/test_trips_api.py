@@ -163,6 +163,87 @@ def test_a_new_board_profile_regrades_the_stored_events(trip_server):
         client.patch(f"/api/boards/{serial}", json={"transport_profile": "fragile"})
 
 
+def _session_of(settings, name: str, role: str) -> dict[str, str]:
+    """The cookies of a new user with `role` in fleet 1 (through the use cases, as the CLI)."""
+    from backend.api.common import SESSION_COOKIE
+    from backend.usecases import accounts
+
+    application = Application(settings)
+    try:
+        cli = Actor.cli()
+        if application.store.accounts.find_user(name) is None:
+            accounts.add_user(application, cli, name, None)
+        accounts.set_member(application, cli, 1, name, role)
+        return {SESSION_COOKIE: accounts.open_session(application, cli, name)}
+    finally:
+        application.close()
+
+
+def test_a_dump_profile_overrides_the_boards_and_regrades_its_trip_without_detecting(trip_server):
+    import httpx
+    import pypdf
+
+    client, settings, dump_id, sim = trip_server
+    serial = sim.board_serial
+    before = client.get(f"/api/dumps/{dump_id}/trip").json()
+    assert (before["profile"]["name"], before["profile_source"]) == ("fragile", "board")
+    assert before["dump_profile"] is None and before["board_profile"] == "fragile"
+    try:
+        r = client.patch(f"/api/dumps/{dump_id}", json={"transport_profile": "robust"})
+        assert r.status_code == 200, r.text
+        assert r.json()["transport_profile"] == "robust" and r.json()["trip_profile"] == "robust"
+        after = client.get(f"/api/dumps/{dump_id}/trip").json()
+        assert (after["profile"]["name"], after["profile_source"], after["dump_profile"]) == (
+            "robust",
+            "dump",
+            "robust",
+        )
+        # graded again, not detected again: the same events (ids, times), robust's grades stored
+        asked = client.get(f"/api/dumps/{dump_id}/trip", params={"profile": "robust"}).json()
+        assert after["detected_at"] == before["detected_at"]
+        assert [e["id"] for e in after["events"]] == [e["id"] for e in before["events"]]
+        assert [(e["severity"], e["verdict"]) for e in after["events"]] == [
+            (e["severity"], e["verdict"]) for e in asked["events"]
+        ]
+        assert [e["severity"] for e in after["events"]] != [e["severity"] for e in before["events"]]
+        assert after["counts"] == asked["counts"] == r.json()["event_counts"]
+        stored = client.get(f"/api/dumps/{dump_id}/events").json()  # the stored rows carry the new grades
+        assert [e["severity"] for e in stored] == [e["severity"] for e in asked["events"]]
+        # the trip report judges by it
+        pdf = client.get(f"/api/dumps/{dump_id}/report.pdf")
+        assert pdf.status_code == 200
+        text = " ".join(p.extract_text() for p in pypdf.PdfReader(io.BytesIO(pdf.content)).pages)
+        assert "Profile: robust" in " ".join(text.split())
+        # the board's own profile changing leaves the dump's in force
+        assert client.patch(f"/api/boards/{serial}", json={"transport_profile": "standard"}).status_code == 200
+        kept = client.get(f"/api/dumps/{dump_id}/trip").json()
+        assert (kept["profile"]["name"], kept["board_profile"]) == ("robust", "standard")
+        # cleared: the board's applies again
+        r = client.patch(f"/api/dumps/{dump_id}", json={"clear_transport_profile": True})
+        assert r.status_code == 200 and r.json()["transport_profile"] is None
+        back = client.get(f"/api/dumps/{dump_id}/trip").json()
+        assert (back["profile"]["name"], back["profile_source"]) == ("standard", "board")
+        # refusals: an unknown name, an unknown field, no such dump, an operator (admins only)
+        assert client.patch(f"/api/dumps/{dump_id}", json={"transport_profile": "gentle"}).status_code == 422
+        assert client.patch(f"/api/dumps/{dump_id}", json={"profile": "robust"}).status_code == 422
+        assert client.patch("/api/dumps/999999", json={"transport_profile": "robust"}).status_code == 404
+        operator = _session_of(settings, "opal", "operator")
+        with httpx.Client(base_url=str(client.base_url), cookies=operator, headers=client.headers) as op:
+            refused = op.patch(f"/api/dumps/{dump_id}", json={"transport_profile": "robust"})
+            assert refused.status_code == 403, refused.text
+        assert client.get(f"/api/dumps/{dump_id}").json()["transport_profile"] is None
+        # audit-logged: who, which dump, from what to what
+        audit = [a for a in client.get("/api/audit").json() if a["action"] == "dump.edit"]
+        assert len(audit) == 2 and {a["target"] for a in audit} == {f"dump {dump_id}"}
+        newest, older = audit
+        assert older["detail"]["transport_profile"] == "robust" and older["detail"]["transport_profile_before"] is None
+        assert newest["detail"]["transport_profile"] is None and newest["actor"].startswith("user:")
+    finally:
+        client.patch(f"/api/dumps/{dump_id}", json={"clear_transport_profile": True})
+        client.patch(f"/api/boards/{serial}", json={"transport_profile": "fragile"})
+    assert client.get(f"/api/dumps/{dump_id}/trip").json()["profile"]["name"] == "fragile"
+
+
 def test_a_review_is_stored_with_who_and_when_and_kept_across_a_reprocess(trip_server):
     client, settings, dump_id, _ = trip_server
     before = client.get(f"/api/dumps/{dump_id}/events").json()

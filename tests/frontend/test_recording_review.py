@@ -8,6 +8,7 @@ a picked field's chart draws the API's points and survives a reload."""
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 from frontend_testkit import storage_box_image, upload, wait_job, wait_until
@@ -266,3 +267,247 @@ def test_events_on_the_charts_match_the_api_and_a_click_replays_one_in_3d(site, 
 
 def site_duration(site, rec_id) -> float:
     return next(r for r in site["recordings"] if r["id"] == rec_id)["duration_s"]
+
+
+# ---- the review on the recording page, events on the trace, the camera, stops at rest, the
+# dump's own profile (issue 14 section 3, issue 15 item 15)
+
+
+def _viewer_page(make_page, site, name: str = "violet"):
+    """A page signed in as a viewer of fleet 1 (made through the use cases, as the CLI)."""
+    from backend.api.common import SESSION_COOKIE
+    from backend.permissions import Actor
+    from backend.usecases import accounts
+
+    application = site["server"].application
+    if application.store.accounts.find_user(name) is None:
+        accounts.add_user(application, Actor.cli(), name, None)
+    accounts.set_member(application, Actor.cli(), 1, name, "viewer")
+    secret = accounts.open_session(application, Actor.cli(), name)
+    rp = make_page(1280, 800, signed_in=False)
+    rp.context.add_cookies([{"name": SESSION_COOKIE, "value": secret, "url": site["server"].url}])
+    return rp
+
+
+def test_a_reviewer_reviews_on_the_recording_page_and_the_trip_page_agrees(site, make_page, output_dir):
+    from playwright.sync_api import expect
+
+    c = site["client"]
+    rec_id, evs = max(_events(site).items(), key=lambda kv: len(kv[1]))
+    ev = next(e for e in evs if e["t_recording_s"] is not None and not e["review"]["reviewed"])
+    rp = make_page(1280, 800)
+    page = open_recording(rp, site, rec_id)
+    row = page.locator(f'#events tr.event-row[data-event-id="{ev["id"]}"]')
+    row.locator("input[name=reviewed]").check()
+    expect(row.locator(".saved")).to_have_text("saved")
+    row.locator("input[name=note]").fill("box opened: contents fine")
+    row.locator("button[name=save-note]").click()
+    expect(row.locator(".saved")).to_have_text("saved")
+    stored = next(e for e in c.get(f"/api/recordings/{rec_id}/events").json() if e["id"] == ev["id"])
+    assert stored["review"]["reviewed"] and stored["review"]["note"] == "box opened: contents fine"
+    assert stored["review"]["reviewed_by"].startswith("user:")
+    # the flags change their look: on every time chart and on the trace
+    expect(page.locator(f'#fig7 .event-mark[data-id="{ev["id"]}"]')).to_have_class(re.compile(r"\breviewed\b"))
+    expect(page.locator(f'#fig5 .trace-mark[data-id="{ev["id"]}"]')).to_have_class(re.compile(r"\breviewed\b"))
+    expect(row).to_have_class(re.compile(r"\breviewed\b"))
+    page.screenshot(path=str(output_dir / "review-05-reviewed-on-the-recording-1280x800.png"), full_page=True)
+    # after a reload, and on the trip page
+    page.reload()
+    row = page.locator(f'#events tr.event-row[data-event-id="{ev["id"]}"]')
+    expect(row.locator("input[name=reviewed]")).to_be_checked()
+    expect(row.locator("input[name=note]")).to_have_value("box opened: contents fine")
+    trip = rp.context.new_page()
+    trip.goto(f"{site['server'].url}/#/dumps/{ev['dump_id']}/trip")
+    trow = trip.locator(f'#events-table tr[data-event="{ev["id"]}"]')
+    expect(trow.locator("input[name=reviewed]")).to_be_checked()
+    expect(trow.locator("input[name=note]")).to_have_value("box opened: contents fine")
+    # edited on the trip page, seen on the recording page (one use case, one row)
+    trow.locator("input[name=note]").fill("box opened: one strap torn")
+    trow.locator("button[name=save-note]").click()
+    expect(trow.locator(".saved")).to_have_text("saved")
+    page.reload()
+    expect(page.locator(f'#events tr.event-row[data-event-id="{ev["id"]}"] input[name=note]')).to_have_value(
+        "box opened: one strap torn"
+    )
+    # a viewer sees the mark and the note, and nothing to change
+    vp = _viewer_page(make_page, site)
+    vpage = open_recording(vp, site, rec_id)
+    vrow = vpage.locator(f'#events tr.event-row[data-event-id="{ev["id"]}"]')
+    expect(vrow.locator(".review-state")).to_have_text("✓ reviewed")
+    expect(vrow.locator(".review-note")).to_have_text("box opened: one strap torn")
+    assert vpage.locator("#events input, #events button[name=save-note]").count() == 0
+    vpage.goto(f"{site['server'].url}/#/dumps/{ev['dump_id']}/trip")
+    expect(vpage.locator(f'#events-table tr[data-event="{ev["id"]}"] .review-state')).to_have_text("✓ reviewed")
+    assert vpage.locator("#events-table input[name=reviewed]").count() == 0
+    # the server refuses a viewer's review all the same
+    with httpx_client(site, vp) as vc:
+        assert vc.put(f"/api/events/{ev['id']}/review", json={"reviewed": False, "note": ""}).status_code == 403
+    assert rp.outside_requests() == [] and rp.errors == [] and vp.errors == []
+
+
+def httpx_client(site, rp):
+    import httpx
+
+    cookies = {ck["name"]: ck["value"] for ck in rp.context.cookies()}
+    return httpx.Client(base_url=site["server"].url, cookies=cookies, timeout=60)
+
+
+def test_events_on_the_trace_select_them_and_the_camera_goes_to_the_box(site, make_page, output_dir):
+    from playwright.sync_api import expect
+
+    rec_id, evs = max(_events(site).items(), key=lambda kv: len(kv[1]))
+    placed = [e for e in evs if e["t_recording_s"] is not None]
+    rp = make_page(1280, 800)
+    page = open_recording(rp, site, rec_id)
+    page.wait_for_function(f"() => document.querySelector('#events')?.dataset.count === '{len(evs)}'")
+    marks = page.locator("#fig5 .trace-mark")
+    expect(marks).to_have_count(len(placed))
+    # each flag sits on the trace where the track is at the event's time
+    where = page.evaluate(
+        """() => { const r = window.mrec.recording, u = r.trace.u;
+          return [...document.querySelectorAll('#fig5 .trace-mark')].map((el) => {
+            const m = r.group.marks.find((x) => String(x.id) === el.dataset.id);
+            return { id: Number(el.dataset.id), left: parseFloat(el.style.left), top: parseFloat(el.style.top),
+                     letter: el.querySelector('.flag').textContent, t_s: m.t_s }; }); }"""
+    )
+    for m in where:
+        e = next(x for x in placed if x["id"] == m["id"])
+        assert m["letter"] == {"shock": "S", "drop": "D", "tilt": "T"}[e["kind"]]
+        assert m["t_s"] == pytest.approx(_key_time(e))
+        xy = page.evaluate(
+            """(t) => { const r = window.mrec.recording, tt = r.group.charts[0].data[0]; let best = 0;
+              for (let i = 1; i < tt.length; i++) if (Math.abs(tt[i] - t) < Math.abs(tt[best] - t)) best = i;
+              const p = r.trace.shownAt(best); return [r.trace.u.valToPos(p.east, 'x'), r.trace.u.valToPos(p.north, 'y')]; }""",
+            m["t_s"],
+        )
+        assert m["left"] == pytest.approx(xy[0], abs=0.5) and m["top"] == pytest.approx(xy[1], abs=0.5)
+    ev = next((e for e in placed if e["struck_face"]), placed[0])
+    flag = page.locator(f'#fig5 .trace-mark[data-id="{ev["id"]}"] .flag')
+    flag.hover()
+    tip = page.locator(f'#fig5 .trace-mark[data-id="{ev["id"]}"] .tip')
+    expect(tip).to_be_visible()
+    assert ev["kind"] in tip.inner_text() and ev["severity"] in tip.inner_text()
+    # the 3D client is connected before the click, so its camera is the one that moves
+    session = _session_for(site["server"], rec_id)
+    wait_until(lambda: session is not None and len(session.server.get_clients()) > 0, "the viser client", page)
+    flag.click()
+    page.wait_for_function(f"() => location.hash.includes('event={ev['id']}')")
+    key = _key_time(ev)
+    page.wait_for_function(
+        f"() => !window.mrec.recording.state.playing && Math.abs(window.mrec.recording.state.t - {key}) < 0.05",
+        polling=100,
+    )
+    expect(page.locator(f'#fig5 .trace-mark[data-id="{ev["id"]}"]')).to_have_class(re.compile(r"\bselected\b"))
+    wait_until(lambda: abs(session.scene.t_s - key) < 0.05, "the 3D view at the event", page)
+    wait_until(lambda: session.scene.highlighted_face == ev["struck_face"], "the struck face", page)
+    # the camera came to the box: it looks at the model from a few model lengths, not the whole track
+    import numpy as np
+
+    from backend.viewer.scene import FOCUS_DISTANCE_MODEL_LENGTHS
+
+    (client,) = session.server.get_clients().values()
+    near = session.scene.model_length_m * FOCUS_DISTANCE_MODEL_LENGTHS
+    wait_until(
+        lambda: (
+            np.allclose(client.camera.look_at, session.scene.vehicle.position, atol=1e-3)
+            and abs(np.linalg.norm(np.asarray(client.camera.position) - client.camera.look_at) - near) < 0.01 * near
+        ),
+        "the camera at the box",
+        page,
+    )
+    assert near < 0.5 * session.scene.extent_m  # closer than the first view of the whole track
+    page.screenshot(path=str(output_dir / "review-06-event-from-the-trace-1280x800.png"))
+    assert rp.outside_requests() == [] and rp.errors == []
+
+
+def _stops_in(site, rec):
+    """The trip's stops with fixes that fall in this recording, on its clock (the API's)."""
+    trip = site["client"].get(f"/api/recordings/{rec['id']}/trip").json()
+    seg = next(s for s in trip["segments"] if s["recording_id"] == rec["id"])
+    out = []
+    for st in trip["stops"]:
+        a, b = max(st["start_s"], seg["start_s"]), min(st["end_s"], seg["end_s"])
+        if st["n_fixes"] and b - a > 10:
+            shift = seg["t0_recording_s"] - seg["start_s"]
+            out.append({**st, "from_s": a + shift, "to_s": b + shift})
+    return out
+
+
+def test_at_rest_the_trace_and_the_3d_track_are_the_stops_one_position_not_gps_noise(site, make_page, output_dir):
+    import numpy as np
+
+    with_stops = [(r, s) for r in site["recordings"] if (s := _stops_in(site, r))]
+    assert with_stops, "the storage box stands still with GPS on (its stops have fixes)"
+    rec, stops = max(with_stops, key=lambda rs: sum(s["to_s"] - s["from_s"] for s in rs[1]))
+    c = site["client"]
+    raw = c.get(f"/api/recordings/{rec['id']}/series", params={"fields": "east_m,north_m", "points": 3000}).json()
+    t = np.array(raw["t_s"])
+    rp = make_page(1280, 800)
+    page = open_recording(rp, site, rec["id"])
+    page.wait_for_function("() => document.querySelector('#fig5')?.dataset.stops !== undefined")
+    shown = page.evaluate("window.mrec.recording.stops()")
+    assert len(shown) == len(stops)
+    drawn_e, drawn_n = (np.array(v, dtype=float) for v in page.evaluate("window.mrec.recording.trace.u.data[1]"))
+    for st, got in zip(stops, shown, strict=True):
+        inside = (t >= st["from_s"]) & (t <= st["to_s"])
+        e, n = np.array(raw["series"]["east_m"], float)[inside], np.array(raw["series"]["north_m"], float)[inside]
+        # the fixes at rest scatter (what main drew as a scribble)...
+        assert np.hypot(e - e.mean(), n - n.mean()).max() > 0.5
+        # ...the trace draws them as the one averaged position, with the API's spread as the circle
+        assert np.ptp(drawn_e[inside]) == 0 and np.ptp(drawn_n[inside]) == 0
+        assert got["spread_m"] == pytest.approx(st["spread_m"])
+        assert np.hypot(got["east"] - e.mean(), got["north"] - n.mean()) < max(3 * st["spread_m"], 1.0)
+    assert (
+        np.ptp(drawn_e[~np.any([(t >= s["from_s"]) & (t <= s["to_s"]) for s in stops], axis=0)]) > 0
+    )  # moving: as fixed
+    page.screenshot(path=str(output_dir / "review-07-stop-at-rest-1280x800.png"))
+    # the 3D view's track: the same position at rest, a ring of the spread
+    session = _session_for(site["server"], rec["id"])
+    wait_until(lambda: session is not None, "a viewer session", page)
+    track = session.scene.track
+    for st, got in zip(stops, shown, strict=True):
+        inside = (track.t_s >= st["from_s"]) & (track.t_s <= st["to_s"])
+        assert np.ptp(track.east_m[inside]) == 0 and np.ptp(track.north_m[inside]) == 0
+        assert track.east_m[inside][0] == pytest.approx(got["east"], abs=0.01)
+        assert track.north_m[inside][0] == pytest.approx(got["north"], abs=0.01)
+    assert [r[3] for r in track.rest_rings] == pytest.approx([s["spread_m"] for s in stops])
+    assert rp.outside_requests() == [] and rp.errors == []
+
+
+def test_an_admin_gives_the_dump_its_own_profile_on_the_trip_page(site, make_page, output_dir):
+    from playwright.sync_api import expect
+
+    c = site["client"]
+    dump_id = site["recordings"][0]["dump_id"]
+    before = c.get(f"/api/dumps/{dump_id}/trip").json()
+    rp = make_page(1280, 800)
+    page = rp.page
+    page.goto(f"{site['server'].url}/#/dumps/{dump_id}/trip")
+    profile = page.locator("[data-testid=profile]")
+    expect(profile.locator(".profile-name")).to_have_text(before["profile"]["name"])
+    expect(profile.locator(".profile-source")).to_have_attribute("data-source", before["profile_source"])
+    other = "robust" if before["profile"]["name"] != "robust" else "fragile"
+    try:
+        page.wait_for_function("() => document.querySelector('select[name=dump-profile]')?.dataset.ready === 'true'")
+        page.select_option("select[name=dump-profile]", other)
+        expect(profile.locator(".profile-name")).to_have_text(other)
+        expect(profile.locator(".profile-source")).to_have_attribute("data-source", "dump")
+        expect(profile.locator(".profile-source")).to_contain_text(f"its board's: {before['board_profile']}")
+        after = c.get(f"/api/dumps/{dump_id}/trip").json()
+        assert after["profile"]["name"] == other and after["detected_at"] == before["detected_at"]
+        # the table shows the events graded for it
+        for e in after["events"]:
+            expect(page.locator(f'#events-table tr[data-event="{e["id"]}"]')).to_have_attribute(
+                "data-severity", e["severity"]
+            )
+        page.screenshot(path=str(output_dir / "review-08-dump-profile-1280x800.png"))
+        # back to the board's, and a viewer sees which applies but cannot change it
+        page.select_option("select[name=dump-profile]", "")
+        expect(profile.locator(".profile-source")).to_have_attribute("data-source", before["profile_source"])
+        vp = _viewer_page(make_page, site)
+        vp.page.goto(f"{site['server'].url}/#/dumps/{dump_id}/trip")
+        expect(vp.page.locator("[data-testid=profile] .profile-name")).to_have_text(before["profile"]["name"])
+        assert vp.page.locator("select[name=dump-profile]").count() == 0
+    finally:
+        c.patch(f"/api/dumps/{dump_id}", json={"clear_transport_profile": True})
+    assert rp.outside_requests() == [] and rp.errors == []
