@@ -33,7 +33,7 @@ _VIRIDIS = np.array(
 
 TRAJECTORY_MAX_SEGMENTS = 20_000  # a 4.5 h dump at 5 Hz is 81k samples; the view needs fewer
 VIEW_FROM = np.array([-0.15, -0.8, 0.58]) / np.linalg.norm([-0.15, -0.8, 0.58])  # the first view: from the south, above
-FOCUS_DISTANCE_MODEL_LENGTHS = 6.0  # an event's replay: the camera this far from the box, so it fills the view
+FOCUS_DISTANCE_MODEL_LENGTHS = 4.0  # an event's replay: the camera this far from the box (a quarter of the view)
 
 
 def speed_colors(speed_mps: np.ndarray, vmin: float, vmax: float) -> np.ndarray:
@@ -341,6 +341,7 @@ class RecordingScene:
         # From the south and above, far enough that the whole extent fits the field of view.
         cam.fov = np.radians(55.0)
         distance = 0.5 * self.extent_m / np.tan(cam.fov / 2) * 1.25
+        self.overview_distance_m = float(distance)
         cam.position = tuple(float(v) for v in centre + VIEW_FROM * distance)
         cam.up = (0.0, 0.0, 1.0)
         cam.near = max(0.01, self.model_length_m * 0.01)
@@ -355,7 +356,11 @@ class RecordingScene:
             pts = np.column_stack([e + r * np.cos(a), n + r * np.sin(a), np.full(a.size, z)]).astype(np.float32)
             segs = np.stack([pts[:-1], pts[1:]], axis=1)
             self.server.scene.add_line_segments(
-                f"{self.REST_RINGS}/{i}", segs, np.full((RING_SEGMENTS, 2, 3), RING_RGB, dtype=np.uint8), thickness=2.0
+                f"{self.REST_RINGS}/{i}",
+                segs,
+                np.full((RING_SEGMENTS, 2, 3), RING_RGB, dtype=np.uint8),
+                thickness=2.0,
+                thickness_units="screen",
             )
             self.server.scene.add_icosphere(
                 f"{self.REST_RINGS}/{i}/mean", radius=self.model_length_m * 0.06, color=RING_RGB, position=(e, n, z)

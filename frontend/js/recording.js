@@ -443,6 +443,7 @@ export async function mount(el, { match, params }) {
         const rest = state.replay.rest;
         setPlaying(false);
         setPlayhead(rest, true);
+        viewer.focus(rest); // the camera on the box where the replay rests (the impact)
         return;
       }
       if (next >= tEnd) {
@@ -722,6 +723,7 @@ export async function mount(el, { match, params }) {
   for (const key of (params.get("charts") || "").split(",")) if (key) addFieldChart(key);
   const wantedEvent = Number(params.get("event"));
   const wantedBurst = Number(params.get("burst"));
+  const tripP = api.recordingTrip(id).catch(() => null); // no trip yet (live, still fused): the raw trace
   api
     .recordingBursts(id)
     .then((list) => {
@@ -732,7 +734,7 @@ export async function mount(el, { match, params }) {
     .catch((err) => {
       burstsPanel.querySelector(".burst-list").innerHTML = `<li class="warn">The bursts could not be loaded: ${esc(err.message)}</li>`;
     })
-    .then(() => api.recordingTrip(id).catch(() => null)) // no trip yet (live, still fused): the raw trace
+    .then(() => tripP)
     .then((trip) => {
       restStops = trip ? stopsOnTrace(trip) : [];
       trace.setStops(restStops);

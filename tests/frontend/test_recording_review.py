@@ -12,8 +12,12 @@ import re
 
 import pytest
 from frontend_testkit import storage_box_image, upload, wait_job, wait_until
+from playwright.sync_api import expect
 
 pytestmark = pytest.mark.browser
+# expect() retries until this, as a guard against hangs only (its 5 s default is a wall-clock
+# limit a loaded machine misses; the pages' own default is the same 180 s, conftest.py)
+expect.set_options(timeout=180_000)
 
 G0_MPS2 = 9.80665
 
@@ -290,8 +294,6 @@ def _viewer_page(make_page, site, name: str = "violet"):
 
 
 def test_a_reviewer_reviews_on_the_recording_page_and_the_trip_page_agrees(site, make_page, output_dir):
-    from playwright.sync_api import expect
-
     c = site["client"]
     rec_id, evs = max(_events(site).items(), key=lambda kv: len(kv[1]))
     ev = next(e for e in evs if e["t_recording_s"] is not None and not e["review"]["reviewed"])
@@ -353,8 +355,6 @@ def httpx_client(site, rp):
 
 
 def test_events_on_the_trace_select_them_and_the_camera_goes_to_the_box(site, make_page, output_dir):
-    from playwright.sync_api import expect
-
     rec_id, evs = max(_events(site).items(), key=lambda kv: len(kv[1]))
     placed = [e for e in evs if e["t_recording_s"] is not None]
     rp = make_page(1280, 800)
@@ -415,7 +415,7 @@ def test_events_on_the_trace_select_them_and_the_camera_goes_to_the_box(site, ma
         "the camera at the box",
         page,
     )
-    assert near < 0.5 * session.scene.extent_m  # closer than the first view of the whole track
+    assert near < 0.6 * session.scene.overview_distance_m  # much closer than the first view of the whole track
     page.screenshot(path=str(output_dir / "review-06-event-from-the-trace-1280x800.png"))
     assert rp.outside_requests() == [] and rp.errors == []
 
@@ -475,8 +475,6 @@ def test_at_rest_the_trace_and_the_3d_track_are_the_stops_one_position_not_gps_n
 
 
 def test_an_admin_gives_the_dump_its_own_profile_on_the_trip_page(site, make_page, output_dir):
-    from playwright.sync_api import expect
-
     c = site["client"]
     dump_id = site["recordings"][0]["dump_id"]
     before = c.get(f"/api/dumps/{dump_id}/trip").json()

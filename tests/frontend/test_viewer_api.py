@@ -96,6 +96,32 @@ def test_the_struck_face_is_highlighted_through_the_api(server, client, recordin
     assert client.put(url, json={"face": "+X"}).status_code == 404
 
 
+def test_focus_brings_the_camera_to_the_model_along_its_line_of_sight(server, client, recording_id):
+    from backend.viewer.scene import FOCUS_DISTANCE_MODEL_LENGTHS
+
+    info = client.post("/api/viewer/sessions", json={"recording_id": recording_id}).json()
+    try:
+        scene = server.hub.get(info["token"]).scene
+        cam = scene.server.initial_camera
+        sight = np.asarray(cam.position) - np.asarray(cam.look_at)
+        t_mid = (info["t_start_s"] + info["t_end_s"]) / 2
+        r = client.put(f"/api/viewer/sessions/{info['token']}/cursor", json={"t_s": t_mid, "focus": True})
+        assert r.status_code == 200, r.text
+        np.testing.assert_allclose(cam.look_at, r.json()["position_m"], atol=1e-6)
+        np.testing.assert_allclose(scene.focused_on_m, r.json()["position_m"], atol=1e-6)
+        now = np.asarray(cam.position) - np.asarray(cam.look_at)
+        assert np.linalg.norm(now) == pytest.approx(scene.model_length_m * FOCUS_DISTANCE_MODEL_LENGTHS)
+        np.testing.assert_allclose(now / np.linalg.norm(now), sight / np.linalg.norm(sight), atol=1e-6)
+        assert np.linalg.norm(sight) == pytest.approx(scene.overview_distance_m)
+        assert np.linalg.norm(now) < 0.6 * np.linalg.norm(sight)  # closer than the first view of the whole track
+        # without focus the camera stays where it is
+        before = np.asarray(cam.position).copy()
+        client.put(f"/api/viewer/sessions/{info['token']}/cursor", json={"t_s": info["t_end_s"]})
+        np.testing.assert_allclose(cam.position, before)
+    finally:
+        client.delete(f"/api/viewer/sessions/{info['token']}")
+
+
 def test_unknown_recording_is_a_404_with_words(client):
     r = client.post("/api/viewer/sessions", json={"recording_id": 999})
     assert r.status_code == 404
