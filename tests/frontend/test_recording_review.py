@@ -440,26 +440,31 @@ def test_at_rest_the_trace_and_the_3d_track_are_the_stops_one_position_not_gps_n
     assert with_stops, "the storage box stands still with GPS on (its stops have fixes)"
     rec, stops = max(with_stops, key=lambda rs: sum(s["to_s"] - s["from_s"] for s in rs[1]))
     c = site["client"]
-    raw = c.get(f"/api/recordings/{rec['id']}/series", params={"fields": "east_m,north_m", "points": 3000}).json()
-    t = np.array(raw["t_s"])
+    raw = c.get(f"/api/recordings/{rec['id']}/series", params={"fields": "east_m,north_m"}).json()  # every sample
     rp = make_page(1280, 800)
     page = open_recording(rp, site, rec["id"])
     page.wait_for_function("() => document.querySelector('#fig5')?.dataset.stops !== undefined")
     shown = page.evaluate("window.mrec.recording.stops()")
     assert len(shown) == len(stops)
     drawn_e, drawn_n = (np.array(v, dtype=float) for v in page.evaluate("window.mrec.recording.trace.u.data[1]"))
+    # the page's points (MinMax-LTTB picks) are samples of the full series: the fixes at those times
+    t = np.array(page.evaluate("window.mrec.recording.group.charts[0].data[0]"), float)
+    idx = np.searchsorted(raw["t_s"], t)
+    np.testing.assert_array_equal(np.asarray(raw["t_s"])[idx], t)
+    east = np.array(raw["series"]["east_m"], dtype=float)[idx]
+    north = np.array(raw["series"]["north_m"], dtype=float)[idx]
+    fixed = np.isfinite(east) & np.isfinite(north)
     for st, got in zip(stops, shown, strict=True):
-        inside = (t >= st["from_s"]) & (t <= st["to_s"])
-        e, n = np.array(raw["series"]["east_m"], float)[inside], np.array(raw["series"]["north_m"], float)[inside]
+        inside = (t >= st["from_s"]) & (t <= st["to_s"]) & fixed
+        e, n = east[inside], north[inside]
         # the fixes at rest scatter (what main drew as a scribble)...
-        assert np.hypot(e - e.mean(), n - n.mean()).max() > 0.5
+        assert e.size > 10 and np.hypot(e - e.mean(), n - n.mean()).max() > 0.5
         # ...the trace draws them as the one averaged position, with the API's spread as the circle
         assert np.ptp(drawn_e[inside]) == 0 and np.ptp(drawn_n[inside]) == 0
         assert got["spread_m"] == pytest.approx(st["spread_m"])
         assert np.hypot(got["east"] - e.mean(), got["north"] - n.mean()) < max(3 * st["spread_m"], 1.0)
-    assert (
-        np.ptp(drawn_e[~np.any([(t >= s["from_s"]) & (t <= s["to_s"]) for s in stops], axis=0)]) > 0
-    )  # moving: as fixed
+    moving = fixed & ~np.any([(t >= s["from_s"]) & (t <= s["to_s"]) for s in stops], axis=0)
+    np.testing.assert_array_equal(drawn_e[moving], east[moving])  # moving: as fixed
     page.screenshot(path=str(output_dir / "review-07-stop-at-rest-1280x800.png"))
     # the 3D view's track: the same position at rest, a ring of the spread
     session = _session_for(site["server"], rec["id"])
