@@ -46,7 +46,9 @@ class Board(BaseModel):
         description="the event profile its trips are judged by (transport.profiles; default standard)"
     )
     transport_profile_set: bool = Field(description="false: the default profile, none set on the board")
-    event_counts: EventCounts = Field(description="its trips' events by severity for its profile")
+    event_counts: EventCounts = Field(
+        description="its trips' events by severity, each trip for its profile (its dump's own, else the board's)"
+    )
     events_unreviewed: int
     trips_failed: int = Field(description="trips whose verdict is fail")
 

@@ -1236,7 +1236,7 @@ export interface components {
              * @description false: the default profile, none set on the board
              */
             transport_profile_set: boolean;
-            /** @description its trips' events by severity for its profile */
+            /** @description its trips' events by severity, each trip for its profile (its dump's own, else the board's) */
             event_counts: components["schemas"]["EventCounts"];
             /** Events Unreviewed */
             events_unreviewed: number;
