@@ -302,7 +302,13 @@ ALTER TABLE rejected_uploads_by_fleet RENAME TO rejected_uploads;
 CREATE INDEX rejected_uploads_fleet ON rejected_uploads(fleet_id, last_received_at);
 """
 
-MIGRATIONS: list[str] = [_V1, _V2, _V3, _TRIPS_AND_EVENTS, _ACCOUNTS, _REJECTED_BY_FLEET]
+# 7: a dump's own event profile, over its board's (issue 14 section 2: "a board or a dump gets a
+# profile"); NULL: the board's.
+_DUMP_PROFILE = """
+ALTER TABLE dumps ADD COLUMN transport_profile TEXT;
+"""
+
+MIGRATIONS: list[str] = [_V1, _V2, _V3, _TRIPS_AND_EVENTS, _ACCOUNTS, _REJECTED_BY_FLEET, _DUMP_PROFILE]
 
 
 def _sync_sample_columns(db: sqlite_utils.Database) -> None:
