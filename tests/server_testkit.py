@@ -4,13 +4,16 @@ this process, and real `mrec worker` processes."""
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import socket
 import subprocess
 import sys
 import threading
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import uvicorn
 
@@ -145,3 +148,21 @@ class WorkerProcess:
     def stop(self) -> str:
         stop_process(self.proc, patience_s=30)
         return self.proc.stdout.read() if self.proc.stdout else ""
+
+
+@dataclass(frozen=True)
+class FusedDataDir:
+    """A data dir in which a dump was ingested and fused, made once a session by a conftest
+    fixture (fusing is the expensive part of a site). Nothing serves it: each module or test
+    that needs the site copies it (`copy_to`) and starts its own server on the copy, so what its
+    tests write stays with them. `sim`: the simulation it came from, where the fixture kept it."""
+
+    path: Path
+    dump_id: int
+    sim: Any = None
+
+    def copy_to(self, dest: Path) -> Path:
+        """The data dir copied to `dest` (SQLite file, its WAL and the stored dumps; nothing has
+        it open: the server and worker that made it have stopped)."""
+        shutil.copytree(self.path, dest, dirs_exist_ok=True)
+        return dest

@@ -1,10 +1,11 @@
 """Fixtures for the service tests: real SQLite files in a temp data dir (`data_dir`, `server`
-and `client` from tests/conftest.py), and real `mrec worker` processes."""
+and `client` from tests/conftest.py), real `mrec worker` processes, and the demo's storage-box
+dump fused once a session (`demo_storage_box_fused`; each module serves its own copy)."""
 
 from __future__ import annotations
 
 import pytest
-from server_testkit import WorkerProcess
+from server_testkit import FusedDataDir, WorkerProcess
 
 from backend.settings import load_settings
 
@@ -26,3 +27,27 @@ def spawn_worker(data_dir):
     yield spawn
     for w in procs:
         w.stop()
+
+
+@pytest.fixture(scope="session")
+def demo_storage_box_fused(tmp_path_factory) -> FusedDataDir:
+    """The demo's storage-box dump (backend/commands/demo.py's ingest path: calibrated board,
+    fragile profile, format-2 dump with event bursts; seed 3, the shortest trip at 0.05) fused
+    and its trip detected by the worker's code, once a session; `sim` is its simulation (the
+    truth). Copy it (`copy_to`) before serving or writing: other modules read the same one."""
+    from backend_testkit import process_queue
+
+    from backend.application import Application
+    from backend.commands.demo import ingest_scenario
+    from backend.permissions import Actor
+
+    data_dir = tmp_path_factory.mktemp("demo-storage-box") / "data"
+    data_dir.mkdir()
+    settings = load_settings(data_dir)
+    application = Application(settings)
+    try:
+        res, sim, _ = ingest_scenario(application, Actor.system("demo"), "storage-box", 3, 0.05)
+    finally:
+        application.close()
+    assert process_queue(settings) >= 1
+    return FusedDataDir(data_dir, res.dump["id"], sim)

@@ -35,28 +35,20 @@ def flat(text: str) -> str:
 
 
 @pytest.fixture(scope="module")
-def trip_dump(tmp_path_factory):
-    """The demo's storage-box trip (backend/commands/demo.py's ingest path), fused."""
+def trip_dump(demo_storage_box_fused, tmp_path_factory):
+    """The demo's storage-box trip (backend/commands/demo.py's ingest path), fused: this module's
+    copy of the session's (conftest.py)."""
     from server_testkit import ServerThread
 
-    from backend.application import Application
-    from backend.commands.demo import ingest_scenario
-    from backend.permissions import Actor
     from backend.settings import load_settings
 
-    data_dir = tmp_path_factory.mktemp("report-data")
+    data_dir = demo_storage_box_fused.copy_to(tmp_path_factory.mktemp("report-data"))
     settings = load_settings(data_dir)
-    application = Application(settings)
-    try:
-        res, sim, _ = ingest_scenario(application, Actor.system("demo"), "storage-box", 3, 0.05)
-    finally:
-        application.close()
-    assert process_queue(settings) >= 1
     with ServerThread(settings) as srv, srv.client(timeout_s=120) as client:
         yield {
             "client": client,
-            "dump_id": res.dump["id"],
-            "image": sim.image(),
+            "dump_id": demo_storage_box_fused.dump_id,
+            "image": demo_storage_box_fused.sim.image(),
             "settings": settings,
             "data_dir": data_dir,
         }

@@ -15,7 +15,6 @@ from backend_testkit import make_dump, process_queue, upload
 from server_testkit import ServerThread
 
 from backend.application import Application
-from backend.commands.demo import ingest_scenario
 from backend.event_exports import HEADER
 from backend.permissions import Actor
 from backend.settings import load_settings
@@ -25,19 +24,13 @@ TIME_TOLERANCE_S = 0.5  # issue 14 section 4: event time within 0.5 s at 5 Hz
 
 
 @pytest.fixture(scope="module")
-def trip_server(tmp_path_factory):
-    """A data dir holding the demo's storage-box dump, fused and its trip detected."""
-    data_dir = tmp_path_factory.mktemp("trips") / "data"
-    data_dir.mkdir()
+def trip_server(demo_storage_box_fused, tmp_path_factory):
+    """A data dir holding the demo's storage-box dump, fused and its trip detected (this module's
+    copy of the session's, conftest.py)."""
+    data_dir = demo_storage_box_fused.copy_to(tmp_path_factory.mktemp("trips") / "data")
     settings = load_settings(data_dir, lease_s=30.0)
-    application = Application(settings)
-    try:
-        res, sim, _ = ingest_scenario(application, Actor.system("demo"), "storage-box", 3, DURATION_SCALE)
-    finally:
-        application.close()
-    assert process_queue(settings) >= 1
     with ServerThread(settings) as srv, srv.client(timeout_s=120) as client:
-        yield client, settings, res.dump["id"], sim
+        yield client, settings, demo_storage_box_fused.dump_id, demo_storage_box_fused.sim
 
 
 def _truth(sim, kind: str) -> list[dict]:

@@ -29,6 +29,17 @@ def worker(data_dir):
 
 
 @pytest.fixture(scope="session")
+def storage_box_fused(tmp_path_factory):
+    """The simulator's storage box (frontend_testkit.storage_box_image) uploaded through the API
+    and fused by a real `mrec worker`, once a session (server_testkit.FusedDataDir). A module's
+    `site` runs its own server on a copy (`frontend_testkit.fused_site`), so the tests that write
+    (an upload, a review, a board's settings) change only their module's copy."""
+    from frontend_testkit import fuse_through_worker, storage_box_image
+
+    return fuse_through_worker(tmp_path_factory.mktemp("storage-box-fused"), storage_box_image(), "storage-box.bin")
+
+
+@pytest.fixture(scope="session")
 def dump_image() -> bytes:
     """A small simulated dump: the simulator's car figure-eight when it is there."""
     from frontend_testkit import simulated_dump

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import threading
 import time
+from contextlib import contextmanager
+from pathlib import Path
 
 import numpy as np
 
@@ -125,8 +128,45 @@ def run_async(make_coro):
     return out.get("value")
 
 
+@functools.cache  # bytes: the same image for every caller in the session, simulated once
 def storage_box_image() -> bytes:
     """The simulator's storage box, shortened (11 segments with a drop, knocks and a tilt)."""
     from simulator import simulate
 
     return simulate("storage-box", seed=1, duration_scale=0.05).image()
+
+
+def fuse_through_worker(data_dir: Path, image: bytes, filename: str):
+    """`image` uploaded through the API of a real server on `data_dir` and fused by a real
+    `mrec worker`, both stopped afterwards: the data dir of a site (server_testkit.FusedDataDir)."""
+    from server_testkit import FusedDataDir, ServerThread, WorkerProcess
+
+    from backend.settings import load_settings
+
+    worker = WorkerProcess(data_dir, keep_output=False)
+    try:
+        with ServerThread(load_settings(data_dir, lease_s=5.0)) as srv, srv.client(timeout_s=120) as c:
+            body = upload(c, image, filename)
+            job = wait_job(c, body["job"]["id"], worker)
+            assert job["state"] == "done", job
+    finally:
+        worker.stop()
+    return FusedDataDir(data_dir, body["dump"]["id"])
+
+
+@contextmanager
+def fused_site(fused, data_dir: Path, *, worker: bool = False, client_timeout_s: float = 120):
+    """A real server (and with `worker`, a real `mrec worker`) on a copy of a fused data dir
+    (server_testkit.FusedDataDir) at `data_dir`: {"server", "client", "worker", "dump_id"}."""
+    from server_testkit import ServerThread, WorkerProcess
+
+    from backend.settings import load_settings
+
+    fused.copy_to(data_dir)
+    proc = WorkerProcess(data_dir, keep_output=False) if worker else None
+    try:
+        with ServerThread(load_settings(data_dir, lease_s=5.0)) as srv, srv.client(timeout_s=client_timeout_s) as c:
+            yield {"server": srv, "client": c, "worker": proc, "dump_id": fused.dump_id}
+    finally:
+        if proc is not None:
+            proc.stop()

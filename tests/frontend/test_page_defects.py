@@ -3,8 +3,9 @@ was lost (items 7, 8); airspeed only where the board measures it (11); the segme
 the upload row's links say which recording is which (12); time ticks on round minutes and
 seconds (13).
 
-One server and one `mrec worker` for the module, with the simulator's storage box (11 segments:
-POWER_ON, MOTION, SHOCK) uploaded through the API; each test opens its own page."""
+One server and one `mrec worker` for the module, on its own copy of the session's data dir in
+which the simulator's storage box (11 segments: POWER_ON, MOTION, SHOCK) was uploaded through
+the API and fused (conftest.py `storage_box_fused`); each test opens its own page."""
 
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ import re
 
 import numpy as np
 import pytest
-from frontend_testkit import storage_box_image, upload, wait_job
+from frontend_testkit import fused_site, storage_box_image
 
 pytestmark = pytest.mark.browser
 
@@ -31,22 +32,13 @@ def damaged_image() -> bytes:
 
 
 @pytest.fixture(scope="module")
-def site(tmp_path_factory):
-    """A real server and worker on a temp data dir, the storage box uploaded and fused."""
-    from server_testkit import ServerThread, WorkerProcess
-
-    from backend.settings import load_settings
-
-    data_dir = tmp_path_factory.mktemp("data")
-    worker = WorkerProcess(data_dir, keep_output=False)
-    try:
-        with ServerThread(load_settings(data_dir, lease_s=5.0)) as srv, srv.client() as c:
-            body = upload(c, storage_box_image(), "storage-box.bin")
-            assert wait_job(c, body["job"]["id"], worker)["state"] == "done"
-            recs = c.get("/api/recordings", params={"dump": body["dump"]["id"], "order": "oldest"}).json()
-            yield {"server": srv, "client": c, "worker": worker, "recordings": recs}
-    finally:
-        worker.stop()
+def site(storage_box_fused, tmp_path_factory):
+    """A real server and worker on this module's copy of the session's fused storage box (the
+    damaged upload needs the worker)."""
+    with fused_site(storage_box_fused, tmp_path_factory.mktemp("data"), worker=True, client_timeout_s=60) as s:
+        c = s["client"]
+        s["recordings"] = c.get("/api/recordings", params={"dump": s["dump_id"], "order": "oldest"}).json()
+        yield s
 
 
 def open_recording(rp, site, rec_id: int):

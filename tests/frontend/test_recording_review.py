@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 import pytest
-from frontend_testkit import storage_box_image, upload, wait_job, wait_until
+from frontend_testkit import fused_site, wait_until
 
 pytestmark = pytest.mark.browser
 
@@ -18,23 +18,13 @@ G0_MPS2 = 9.80665
 
 
 @pytest.fixture(scope="module")
-def site(tmp_path_factory):
-    """A real server and worker on a temp data dir, the storage box uploaded and fused."""
-    from server_testkit import ServerThread, WorkerProcess
-
-    from backend.settings import load_settings
-
-    data_dir = tmp_path_factory.mktemp("review")
-    worker = WorkerProcess(data_dir, keep_output=False)
-    try:
-        with ServerThread(load_settings(data_dir, lease_s=5.0)) as srv, srv.client() as c:
-            body = upload(c, storage_box_image(), "storage-box.bin")
-            assert wait_job(c, body["job"]["id"], worker)["state"] == "done"
-            recs = c.get("/api/recordings", params={"dump": body["dump"]["id"], "order": "oldest"}).json()
-            bursts = {r["id"]: c.get(f"/api/recordings/{r['id']}/bursts").json() for r in recs}
-            yield {"server": srv, "client": c, "recordings": recs, "bursts": bursts}
-    finally:
-        worker.stop()
+def site(storage_box_fused, tmp_path_factory):
+    """A real server on this module's copy of the session's fused storage box."""
+    with fused_site(storage_box_fused, tmp_path_factory.mktemp("review"), client_timeout_s=60) as s:
+        c = s["client"]
+        recs = c.get("/api/recordings", params={"dump": s["dump_id"], "order": "oldest"}).json()
+        bursts = {r["id"]: c.get(f"/api/recordings/{r['id']}/bursts").json() for r in recs}
+        yield {**s, "recordings": recs, "bursts": bursts}
 
 
 def open_recording(rp, site, rec_id: int, query: str = ""):

@@ -8,7 +8,7 @@ a reload, and the fleet page shows the event counts by severity."""
 from __future__ import annotations
 
 import pytest
-from frontend_testkit import storage_box_image, upload, wait_job
+from frontend_testkit import fused_site
 
 pytestmark = pytest.mark.browser
 
@@ -16,27 +16,12 @@ SEVERITY_ORDER = {"high": 3, "medium": 2, "low": 1}
 
 
 @pytest.fixture(scope="module")
-def site(tmp_path_factory):
-    """A real server and worker on a temp data dir, the storage box uploaded, fused, its trip stored."""
-    from server_testkit import ServerThread, WorkerProcess
-
-    from backend.settings import load_settings
-
-    data_dir = tmp_path_factory.mktemp("data")
-    worker = WorkerProcess(data_dir, keep_output=False)
-    try:
-        with (
-            ServerThread(load_settings(data_dir, lease_s=5.0)) as srv,
-            srv.client(timeout_s=120) as c,
-        ):
-            body = upload(c, storage_box_image(), "storage-box.bin")
-            assert wait_job(c, body["job"]["id"], worker)["state"] == "done"
-            dump_id = body["dump"]["id"]
-            trip = c.get(f"/api/dumps/{dump_id}/trip")
-            assert trip.status_code == 200, trip.text
-            yield {"server": srv, "client": c, "dump_id": dump_id, "trip": trip.json()}
-    finally:
-        worker.stop()
+def site(storage_box_fused, tmp_path_factory):
+    """A real server on this module's copy of the session's fused storage box, its trip stored."""
+    with fused_site(storage_box_fused, tmp_path_factory.mktemp("data")) as s:
+        trip = s["client"].get(f"/api/dumps/{s['dump_id']}/trip")
+        assert trip.status_code == 200, trip.text
+        yield {**s, "trip": trip.json()}
 
 
 def open_trip(rp, site, query: str = ""):
