@@ -67,6 +67,8 @@ def _alive_after_grace() -> dict[int, str]:
 
 
 def pytest_sessionfinish(session, exitstatus):
+    if session.config.pluginmanager.hasplugin("dsession"):
+        return  # pytest-xdist's controller: its children are the workers, each guarding its own tests
     left = _alive_after_grace()
     if not left:
         return

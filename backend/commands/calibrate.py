@@ -20,7 +20,6 @@ from backend import exits
 from backend.cli_options import DataDir, open_application, settings_from
 from backend.command_inputs import read_calibration, read_dump
 from backend.exits import EXIT_VERDICT
-from fusion.calibration import CalibrationError, calibrate_segments
 
 MIN_TURN_DEG, MAX_TURN_DEG = 1.0, 3600.0  # a gyro scale fitted from a smaller turn is noise; 0 divided by zero
 
@@ -48,6 +47,9 @@ def calibrate_command(
     force: bool = typer.Option(False, "--force", help="write the calibration even if the verdict names problems"),
 ) -> None:
     """Fit accelerometer (eqs. 1-3), gyro, magnetometer and dp zero from a cube session."""
+    # imported here, not at the top: every `mrec` command imports this module
+    from fusion.calibration import CalibrationError, calibrate_segments
+
     if out is None and not install:
         raise exits.fail("give --out CAL.json, --install, or both", exits.EXIT_USAGE)
     if not (math.isfinite(rotation_deg) and MIN_TURN_DEG <= abs(rotation_deg) <= MAX_TURN_DEG):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import typer
@@ -17,14 +18,18 @@ from backend import exits
 from backend.cli_options import DataDir
 from backend.command_inputs import read_calibration, read_dump
 from backend.times import ms_to_iso
-from fusion.csv_io import CsvInputError, read_samples_csv
-from fusion.pipeline import FusionInputError, fuse, fuse_segment
-from transport import DetectionConfig, Profile, ProfileError, TripReport, detect, evaluate, get_profile
-from transport.profiles import Evaluation, event_list
-from transport.sources import segment_from_samples, segments_from_dump
+
+if TYPE_CHECKING:
+    from transport import DetectionConfig, Profile, TripReport
+    from transport.profiles import Evaluation
+
+# fusion and transport (numba, scipy) are imported where a command needs them: every `mrec`
+# command imports this module, and `mrec board` or `mrec users` should not wait for them
 
 
 def _profile(value: str) -> Profile:
+    from transport import Profile, ProfileError, get_profile
+
     if value.endswith(".json"):
         path = Path(value)
         if not path.exists():
@@ -68,6 +73,8 @@ def _figure(e: dict) -> str:
 def render_text(report: TripReport, ev: Evaluation, stored: dict[tuple[str, int], dict] | None = None) -> str:
     """The trip as text; `stored`: the store's event rows by (kind, index), so each event line
     shows its id and review."""
+    from transport.profiles import event_list
+
     lines = []
     start = ms_to_iso(report.start_utc_ms)
     lines.append(
@@ -116,6 +123,10 @@ def render_text(report: TripReport, ev: Evaluation, stored: dict[tuple[str, int]
 
 
 def _from_dump(dump: Path, calibration: Path | None, config: DetectionConfig) -> TripReport:
+    from fusion.pipeline import FusionInputError, fuse_segment
+    from transport import detect
+    from transport.sources import segments_from_dump
+
     cal = read_calibration(calibration) if calibration is not None else None
     parsed = read_dump(dump)
     segments = [s for s in parsed.segments if s.n_records > 0]
@@ -131,6 +142,11 @@ def _from_dump(dump: Path, calibration: Path | None, config: DetectionConfig) ->
 
 
 def _from_csv(path: Path, acc_range_g: float | None, config: DetectionConfig) -> TripReport:
+    from fusion.csv_io import CsvInputError, read_samples_csv
+    from fusion.pipeline import FusionInputError, fuse
+    from transport import detect
+    from transport.sources import segment_from_samples
+
     try:
         samples = read_samples_csv(path)
         fused = fuse(samples)
@@ -199,6 +215,9 @@ def events_command(
     ),
 ) -> None:
     """Legs, stops, shocks, drops, tilts and data issues of a trip, judged by an event profile."""
+    from transport import DetectionConfig, evaluate
+    from transport.profiles import event_list
+
     if sum(x is not None for x in (dump, csv_in, dump_id)) != 1:
         raise exits.fail("give one of a DUMP file, --csv SAMPLES.csv or --dump-id ID", exits.EXIT_USAGE)
     if dump_id is not None:

@@ -10,20 +10,13 @@ import typer
 
 from backend import exits
 from backend.command_inputs import read_calibration, read_dump
-from fusion.chunked import ChunkedFusion
-from fusion.csv_io import (
-    CsvInputError,
-    iter_sample_chunks,
-    output_columns,
-    read_samples_csv,
-    streamed_columns,
-    write_result_csv,
-    write_result_rows,
-)
-from fusion.pipeline import FusionInputError, fuse, fuse_segment
+
+# fusion (numba) is imported where the command runs: every `mrec` command imports this module
 
 
 def _write(out: Path, result: dict, columns: list[str]) -> None:
+    from fusion.csv_io import write_result_csv
+
     try:
         write_result_csv(out, result, columns)
     except OSError as e:
@@ -34,6 +27,10 @@ def _fuse_csv_in_chunks(csv_in: Path, out: Path) -> None:
     """Read, fuse and write a chunk at a time (fusion.chunked): memory stays flat however long the
     file. The result goes to OUT.part first and replaces OUT only when the whole file was fused, so
     a refused row (named by its line) leaves no half-written result and an earlier OUT intact."""
+    from fusion.chunked import ChunkedFusion
+    from fusion.csv_io import CsvInputError, iter_sample_chunks, streamed_columns, write_result_rows
+    from fusion.pipeline import FusionInputError
+
     part = out.with_name(out.name + ".part")
     fusion, cols = ChunkedFusion(), None
     try:
@@ -62,6 +59,9 @@ def fuse_command(
     segment: int | None = typer.Option(None, "--segment", help="only this segment index of the dump"),
 ) -> None:
     """Fuse a dump (every segment, a `segment` column first) or a sample CSV into a result CSV."""
+    from fusion.csv_io import CsvInputError, output_columns, read_samples_csv
+    from fusion.pipeline import FusionInputError, fuse, fuse_segment
+
     if (dump is None) == (csv_in is None):
         raise exits.fail("give either a DUMP file or --csv SAMPLES.csv", exits.EXIT_USAGE)
     src = dump if dump is not None else csv_in
