@@ -69,6 +69,11 @@ def test_schemathesis_finds_no_failure(served, tmp_path):
         "--no-color",
         "--request-timeout",
         "120",
+        # `--checks all` includes a response-time check (10 s by default): at the request timeout
+        # it guards against a hang only, never against a loaded machine (a trip report PDF took
+        # 15.8 s at load 30 beside a second pytest worker)
+        "--max-response-time",
+        "120",
         "--header",
         f"Authorization: Bearer {token}",
         # what would revoke its own token or delete the fused dump the other operations read:
