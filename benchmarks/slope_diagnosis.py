@@ -83,6 +83,11 @@ class Run:
         }
         return cls(name, rate_hz, sim, samples, t, truth, conditions)
 
+    def standing(self) -> np.ndarray:
+        """Standing by the truth: no velocity and no acceleration (below 0.01 m/s and m/s^2)."""
+        v, a = self.truth["vel_enu_mps"], self.truth["acc_enu_mps2"]
+        return (np.linalg.norm(v, axis=1) < 0.01) & (np.linalg.norm(a, axis=1) < 0.01)
+
     def stops(self):
         return [(a, b) for n, a, b in self.sim.phases if n.startswith("stopped") and b - a >= STOP_MIN_S]
 
@@ -108,16 +113,22 @@ def by_condition(run: Run, out: dict) -> list[str]:
 
 def at_rest(run: Run, out: dict) -> list[list[str]]:
     """Per stop: its slope and length, the tilt's distance from the accelerometer's after 1, 3, 5,
-    10 s, and the worst from 5 s to the end of the stop."""
+    10 s, and the worst from 5 s on while the car stands.
+
+    Standing is the truth's (no velocity and no acceleration, as tests/fusion/test_rest_on_slope.py
+    says it): a "stopped" phase of the simulator ends with the first tenths of a second of the
+    pull-away, whose force is no longer gravity alone (the mountain road's 198 s stop at 100 Hz was
+    0.21 deg off there, 0.12 at worst while standing)."""
     up = up_vectors(out["roll_deg"], out["pitch_deg"])
+    standing = run.standing()
     rows = []
     for a, b in run.stops():
-        still = (run.t_s >= a + 1.0) & (run.t_s <= b)
+        still = (run.t_s >= a + 1.0) & (run.t_s <= b) & standing
         g = run.samples.acc_mps2[still].mean(axis=0)
         g /= np.linalg.norm(g)
         off = np.rad2deg(np.arccos(np.clip(up @ g, -1.0, 1.0)))
         at = [off[min(np.searchsorted(run.t_s, a + d), len(off) - 1)] for d in (1.0, 3.0, 5.0, 10.0)]
-        worst = off[(run.t_s >= a + 5.0) & (run.t_s <= b)].max()
+        worst = off[(run.t_s >= a + 5.0) & (run.t_s <= b) & standing].max()
         rows.append(
             [
                 f"{np.rad2deg(np.arctan(np.linalg.norm(g[:2]) / g[2])):.1f} deg",
