@@ -24,21 +24,23 @@ SMOOTH_WORK_DTYPE = np.dtype(
         ("phi_p", "f8", (6, 6)),  # Phi P_filtered
         ("p_filt", "f8", (6, 6)),
         ("p_pred", "f8", (6, 6)),  # both with the variance c added along r
-        ("rhs", "f8", (6, 6)),
-        ("chol", "f8", (6, 6)),
         ("gain_t", "f8", (6, 6)),  # G^T = p_pred^-1 Phi p_filt
         ("diff", "f8", (6, 6)),
         ("x", "f8", (6,)),
         ("n", "f8", (3,)),
         ("dx", "f8", (6,)),
         ("u", "f8", (3,)),
+        ("inv_diag", "f8", (6,)),  # reciprocals of the Cholesky factor's diagonal
     ]
 )
 
 
-@jit
-def _chol_solve6(a, bmat, out):
-    """out = a^-1 bmat for symmetric positive definite 6x6 a (a is overwritten by its factor)."""
+@jit(inline=True)
+def _chol_solve6(a, bmat, out, inv):
+    """out = a^-1 bmat for symmetric positive definite 6x6 a (a is overwritten by its factor).
+
+    inv (6,) takes the reciprocals of the factor's diagonal: one division per row, not per element.
+    """
     for j in range(6):
         s = a[j, j]
         for p in range(j):
@@ -47,22 +49,24 @@ def _chol_solve6(a, bmat, out):
             s = 1e-300
         d = math.sqrt(s)
         a[j, j] = d
+        rd = 1.0 / d
+        inv[j] = rd
         for i in range(j + 1, 6):
             s2 = a[i, j]
             for p in range(j):
                 s2 -= a[i, p] * a[j, p]
-            a[i, j] = s2 / d
+            a[i, j] = s2 * rd
     for c in range(6):
         for i in range(6):
             s = bmat[i, c]
             for p in range(i):
                 s -= a[i, p] * out[p, c]
-            out[i, c] = s / a[i, i]
+            out[i, c] = s * inv[i]
         for i in range(5, -1, -1):
             s = out[i, c]
             for p in range(i + 1, 6):
                 s -= a[p, i] * out[p, c]
-            out[i, c] = s / a[i, i]
+            out[i, c] = s * inv[i]
 
 
 @jit
@@ -113,15 +117,14 @@ def smooth(t, gyro, prm, xs, ps, ns, phs, psi_pred, ph_pred, psi_out, ph_out, fl
             continue
         r = xs[k, :3]
         c = ps[k, 0, 0] + ps[k, 1, 1] + ps[k, 2, 2] + 1e-12
+        # pf = P_filtered + c r r^T; pa starts as a copy and becomes the predicted covariance
         for i in range(6):
             for j in range(6):
-                pf[i, j] = ps[k, i, j]
-        for i in range(3):
-            for j in range(3):
-                pf[i, j] += c * r[i] * r[j]
-        for i in range(6):
-            for j in range(6):
-                pa[i, j] = pf[i, j]
+                v = ps[k, i, j]
+                if i < 3 and j < 3:
+                    v += c * r[i] * r[j]
+                pf[i, j] = v
+                pa[i, j] = v
         for i in range(6):
             xp[i] = xs[k, i]
         npred[0], npred[1], npred[2] = 1.0, 0.0, 0.0
@@ -131,31 +134,24 @@ def smooth(t, gyro, prm, xs, ps, ns, phs, psi_pred, ph_pred, psi_out, ph_out, fl
         rp = xp[0:3]
         if flags[k + 1] & F_GYRO_BAD:
             open_for_unknown_rotation(rp, pa, u, dt, p)
-        # pa = predicted covariance (+ c along r_pred); tmp = Phi pf; G^T = pa^-1 tmp
+        # pa = predicted covariance (+ c along r_pred); tmp = Phi pf
         for i in range(6):
             dx[i] = xs[k + 1, i] - xp[i]
-        mt = sc.rhs
+        # D = P_s,k+1 + c rp rp^T - pa, taken before pa is factored in place
+        d = sc.diff
         for i in range(6):
             for j in range(6):
-                mt[i, j] = tmp[i, j]
-        a = sc.chol
-        for i in range(6):
-            for j in range(6):
-                a[i, j] = pa[i, j]
-        _chol_solve6(a, mt, gt)
+                v = ps[k + 1, i, j] - pa[i, j]
+                if i < 3 and j < 3:
+                    v += c * rp[i] * rp[j]
+                d[i, j] = v
+        _chol_solve6(pa, tmp, gt, sc.inv_diag)  # G^T = pa^-1 Phi pf
         for i in range(6):
             s = 0.0
             for j in range(6):
                 s += gt[j, i] * dx[j]
             xs[k, i] += s
-        # P_s = pf + G (P_s,k+1 + c rp rp^T - pa) G^T
-        d = sc.diff
-        for i in range(6):
-            for j in range(6):
-                d[i, j] = ps[k + 1, i, j] - pa[i, j]
-        for i in range(3):
-            for j in range(3):
-                d[i, j] += c * rp[i] * rp[j]
+        # P_s = pf + G D G^T: tmp = G D, then the upper triangle of tmp G^T (symmetric), mirrored
         for i in range(6):
             for j in range(6):
                 s = 0.0
@@ -163,16 +159,12 @@ def smooth(t, gyro, prm, xs, ps, ns, phs, psi_pred, ph_pred, psi_out, ph_out, fl
                     s += gt[q, i] * d[q, j]
                 tmp[i, j] = s
         for i in range(6):
-            for j in range(6):
+            xp[i] = xs[k, i]
+            for j in range(i, 6):
                 s = 0.0
                 for q in range(6):
                     s += tmp[i, q] * gt[q, j]
-                ps[k, i, j] = pf[i, j] + s
-        for i in range(6):
-            xp[i] = xs[k, i]
-            pa[i, i] = ps[k, i, i]
-            for j in range(i + 1, 6):
-                v = 0.5 * (ps[k, i, j] + ps[k, j, i])  # (G^T D) G is symmetric only to rounding
+                v = pf[i, j] + s
                 pa[i, j] = v
                 pa[j, i] = v
         project_to_sphere(xp[0:3], pa)

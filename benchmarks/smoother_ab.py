@@ -1,0 +1,128 @@
+"""Before/after speed and numbers of the RTS smoother alone, interleaved in one process (issue 13.3).
+
+The smoother of another commit (`git show REF:fusion/smoother.py`, loaded as its own module and
+compiled beside today's) and today's `fusion.smoother.smooth` run on the same pass-2 states of the
+synthetic recording of benchmarks/fusion_speed.py (1 h at 100 Hz), in turns A B A B; each run gets
+fresh copies of the states (copied outside the timing). Prints the best and median wall and CPU
+(time.process_time) time of each and the largest difference of every output.
+
+Run: .venv/bin/python benchmarks/smoother_ab.py [--before REF] [--rounds N] [--samples N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
+import fusion_speed  # noqa: E402
+import numpy as np  # noqa: E402
+
+from fusion import smoother  # noqa: E402
+from fusion.attitude import G0, FilterParams, forward, forward_arrays, new_state  # noqa: E402
+from fusion.estimation import held_gyro  # noqa: E402
+
+
+def _module_at(ref: str):
+    """fusion/smoother.py as it was at ref, imported under another name."""
+    src = subprocess.run(
+        ["git", "-C", str(ROOT), "show", f"{ref}:fusion/smoother.py"], check=True, capture_output=True, text=True
+    ).stdout
+    path = Path(tempfile.mkdtemp(prefix="smoother-before-")) / "smoother_before.py"
+    path.write_text(src)
+    spec = importlib.util.spec_from_file_location("smoother_before", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--before", default="main", help="git ref of the smoother to compare with (default main)")
+    ap.add_argument("--rounds", type=int, default=9)
+    ap.add_argument("--samples", type=int, default=360_000)
+    args = ap.parse_args()
+    n, rate = args.samples, 100.0
+    t, w, acc, mag, _ = fusion_speed.recording(n, rate)
+    y = np.ascontiguousarray(acc / G0)
+    prm = FilterParams().record()
+    out = forward_arrays(n)
+    keys = ("xs", "ps", "ns", "phs", "psi_pred", "ph_pred", "flags", "qgs")
+    forward(
+        t,
+        w,
+        y,
+        mag,
+        np.full(n, np.nan),
+        np.ones(n),
+        np.tile([np.nan, np.nan, 0.0], (n, 1)),
+        prm,
+        *(out[k] for k in keys),
+        *new_state(),
+    )
+    gyro = held_gyro(w)
+    before = _module_at(args.before)
+
+    def run(mod):
+        xs, ps = out["xs"].copy(), out["ps"].copy()
+        psi, ph = np.zeros(n), np.zeros(n)
+        c0, t0 = time.process_time(), time.perf_counter()
+        mod.smooth(
+            t,
+            gyro,
+            prm,
+            xs,
+            ps,
+            out["ns"],
+            out["phs"],
+            out["psi_pred"],
+            out["ph_pred"],
+            psi,
+            ph,
+            out["flags"],
+            mod.new_work(),
+        )
+        return (time.perf_counter() - t0, time.process_time() - c0), (xs, ps, psi, ph)
+
+    _, a_out = run(before)  # compiles both
+    _, b_out = run(smoother)
+    diffs = [float(np.nanmax(np.abs(a - b))) for a, b in zip(a_out, b_out)]
+    same_nan = all(np.array_equal(np.isnan(a), np.isnan(b)) for a, b in zip(a_out, b_out))
+    print(
+        f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {os.cpu_count()} cores, load average "
+        f"{os.getloadavg()[0]:.1f}; {n:,} samples at {rate:g} Hz, {args.rounds} rounds interleaved, "
+        f"before = {args.before}"
+    )
+    print(
+        "largest difference (x, P, heading, heading variance): "
+        + ", ".join(f"{d:.1e}" for d in diffs)
+        + f"; NaN pattern {'the same' if same_nan else 'DIFFERENT'}"
+    )
+    ra, rb = [], []
+    for _ in range(args.rounds):
+        ra.append(run(before)[0])
+        rb.append(run(smoother)[0])
+    print("| clock | before best | before median | after best | after median | before/after median |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for k, clock in enumerate(("wall", "CPU")):
+        ma, mb = statistics.median(x[k] for x in ra), statistics.median(x[k] for x in rb)
+        print(
+            f"| {clock} | {min(x[k] for x in ra) * 1e3:.0f} ms | {ma * 1e3:.0f} ms | "
+            f"{min(x[k] for x in rb) * 1e3:.0f} ms | {mb * 1e3:.0f} ms | {ma / mb:.2f}x |",
+            flush=True,
+        )
+    print(f"# load average after {os.getloadavg()[0]:.1f}")
+
+
+if __name__ == "__main__":
+    main()
