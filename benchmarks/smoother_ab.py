@@ -73,25 +73,13 @@ def main() -> None:
     gyro = held_gyro(w)
     before = _module_at(args.before)
 
+    priors = tuple(out[k] for k in ("ns", "phs", "psi_pred", "ph_pred"))  # read only
+
     def run(mod):
         xs, ps = out["xs"].copy(), out["ps"].copy()
         psi, ph = np.zeros(n), np.zeros(n)
         c0, t0 = time.process_time(), time.perf_counter()
-        mod.smooth(
-            t,
-            gyro,
-            prm,
-            xs,
-            ps,
-            out["ns"],
-            out["phs"],
-            out["psi_pred"],
-            out["ph_pred"],
-            psi,
-            ph,
-            out["flags"],
-            mod.new_work(),
-        )
+        mod.smooth(t, gyro, prm, xs, ps, *priors, psi, ph, out["flags"], mod.new_work())
         return (time.perf_counter() - t0, time.process_time() - c0), (xs, ps, psi, ph)
 
     _, a_out = run(before)  # compiles both
