@@ -31,6 +31,7 @@ from ingest.record_counter import TickLedger  # noqa: E402
 
 N = 3000
 RATE_HZ = 100.0
+BATCHES = (1, 2, 10, 50)  # a record alone, the 20 ms window at 100 Hz, a worker behind its queue
 
 
 def _records():
@@ -84,20 +85,19 @@ def main() -> None:
         f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {os.cpu_count()} cores, "
         f"load average {os.getloadavg()[0]:.1f}; CPU per record, {N} records at {RATE_HZ:g} Hz"
     )
-    print("| stage | batch of 1 | batch of 10 | batch of 50 |")
-    print("|---|---:|---:|---:|")
-    fused = {b: _fused(sensors, fixes, t, b) for b in (1, 10, 50)}
+    print("| stage | " + " | ".join(f"batch of {b}" for b in BATCHES) + " |")
+    print("|---|" + "---:|" * len(BATCHES))
+    fused = {b: _fused(sensors, fixes, t, b) for b in BATCHES}
     rows = fused[1][1]
-    print(f"| tick ledger | {1e6 * _ledger(sensors):.1f} µs | | |")
+    blank = " |" * (len(BATCHES) - 1)
+    print(f"| tick ledger | {1e6 * _ledger(sensors):.1f} µs |{blank}")
     print(
         "| conversion + fusion (`LiveFuser.push_many`) | "
-        + " | ".join(f"{1e6 * fused[b][0]:.0f} µs" for b in (1, 10, 50))
+        + " | ".join(f"{1e6 * fused[b][0]:.0f} µs" for b in BATCHES)
         + " |"
     )
-    print(
-        "| rows for browsers + JSON once | " + " | ".join(f"{1e6 * _wire(rows, b):.0f} µs" for b in (1, 10, 50)) + " |"
-    )
-    print(f"| recorder columns (chunks of 250) | {1e6 * _recorder_columns(rows):.1f} µs | | |")
+    print("| rows for browsers + JSON once | " + " | ".join(f"{1e6 * _wire(rows, b):.0f} µs" for b in BATCHES) + " |")
+    print(f"| recorder columns (chunks of 250) | {1e6 * _recorder_columns(rows):.1f} µs |{blank}")
 
 
 if __name__ == "__main__":

@@ -180,8 +180,12 @@ class ChunkedFusion:
                 sx[1:] = np.nan
             # flying (fusion.acceleration.flying_at over the airspeeds read back): the fix's speed
             # along X is the pitot's, which gives the filter no velocity difference (as in the batch)
-            tail_t, _, tail_air = self._tail
-            ground = (~flying_at(tail_t, tail_air)[-(b - a) :]).astype(np.float64)
+            # (the filter reads it only at a fix: a piece without one needs no look back)
+            if sx is not None and sx[0] == sx[0]:
+                tail_t, _, tail_air = self._tail
+                ground = (~flying_at(tail_t, tail_air)[-(b - a) :]).astype(np.float64)
+            else:
+                ground = np.ones(b - a)
             est = forward_estimate(
                 t[a:b],
                 gyro[a:b],

@@ -28,14 +28,18 @@ def people_angles_deg(r: np.ndarray, psi: np.ndarray) -> tuple[np.ndarray, np.nd
 
 
 def tilt_std_deg(r: np.ndarray, p_rr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """1-sigma of roll and pitch (deg) from the covariance of r, first-order propagation."""
+    """1-sigma of roll and pitch (deg) from the covariance of r, first-order propagation.
+
+    gamma = atan2(r2, r3) has the gradient (0, r3, -r2) / (r2^2 + r3^2) and theta = -asin(r1) the
+    gradient (-1 / sqrt(1 - r1^2), 0, 0), so each variance is a quadratic form of two or one
+    elements of P_rr, written out (no (N,3) Jacobians and einsum per call: the live path calls
+    this for every batch of a few records)."""
     r = np.asarray(r, float)
     r1, r2, r3 = r[:, 0], r[:, 1], r[:, 2]
     den = np.maximum(r2 * r2 + r3 * r3, 1e-12)
-    jg = np.stack([np.zeros_like(r1), r3 / den, -r2 / den], axis=1)
-    jt = np.stack([1.0 / np.sqrt(np.maximum(1.0 - r1 * r1, 1e-12)), np.zeros_like(r1), np.zeros_like(r1)], axis=1)
-    var_g = np.einsum("ni,nij,nj->n", jg, p_rr, jg)
-    var_t = np.einsum("ni,nij,nj->n", jt, p_rr, jt)
+    a, b = r3 / den, r2 / den
+    var_g = a * a * p_rr[:, 1, 1] - a * b * (p_rr[:, 1, 2] + p_rr[:, 2, 1]) + b * b * p_rr[:, 2, 2]
+    var_t = p_rr[:, 0, 0] / np.maximum(1.0 - r1 * r1, 1e-12)
     return np.rad2deg(np.sqrt(np.maximum(var_g, 0.0))), np.rad2deg(np.sqrt(np.maximum(var_t, 0.0)))
 
 
