@@ -21,7 +21,6 @@ from fastapi.encoders import jsonable_encoder
 from fastapi.exceptions import RequestValidationError
 from fastapi.openapi.utils import get_openapi
 from fastapi.responses import JSONResponse
-from fastapi.staticfiles import StaticFiles
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.routing import Match, Route
 
@@ -43,6 +42,7 @@ from backend.api import (
 from backend.api.headers import SecurityHeaders
 from backend.api.origins import RequestGuard
 from backend.api.schemas import add_message_schemas
+from backend.api.static import DashboardFiles
 from backend.application import Application
 from backend.errors import ServiceError, disk_full_error, storage_full
 from backend.permissions import Actor, Policy
@@ -189,6 +189,6 @@ def create_app(settings: Settings, *, policy: Policy | None = None) -> FastAPI:
 
     app.openapi = openapi
 
-    # Last, so every /api route wins; html=True serves index.html at /.
-    app.mount("/", StaticFiles(directory=settings.frontend_dir, html=True, check_dir=False), name="frontend")
+    # Last, so every /api route wins: the page at /, its files cached by release (backend/api/static.py).
+    app.mount("/", DashboardFiles(settings.frontend_dir), name="frontend")
     return app

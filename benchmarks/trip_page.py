@@ -2,24 +2,26 @@
 
 The simulator's storage box at full length (about 4.4 h; the flash holds 4.5 h at 5 Hz) is uploaded
 to a real server and fused and detected by a real `mrec worker`; then: the trip query
-(`GET /api/dumps/{id}/trip`) and its size, the page's time in Chromium from navigation to the
-map (basemap and legs), the time axis and the event table drawn, and the animation frames the
-page asks for in 5 s of idling (Leaflet draws on change only: it should ask for none).
+(`GET /api/dumps/{id}/trip`) and its size, and in Chromium, cold (a fresh browser context: empty
+cache) and warm (a second visit in the same context), each several rounds: the time from
+navigation to usable (DRAWN and ANSWERED below), to the basemap drawn, the main thread's task
+time, the page's own marks, what was fetched from the server, and the animation frames the page
+asks for while idle (Leaflet draws on change only: it should ask for none). Wall-clock figures
+on a shared machine wait for a core: the load average is printed beside each visit.
 
-    .venv/bin/python benchmarks/trip_page.py [--scale 1.0]
+    .venv/bin/python benchmarks/trip_page.py [--scale 1.0] [--rounds 5]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
-
-import httpx
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
@@ -31,15 +33,24 @@ from server_testkit import ServerThread, WorkerProcess  # noqa: E402
 
 from backend.settings import load_settings  # noqa: E402
 
-# usable: the legs on the map, the time axis and the event table are there (the basemap loads beside)
-USABLE = """() => { const t = window.mrec && window.mrec.trip; return !!(t
+# Usable, precisely: the event table has every event's row, the map has the track (its legs) and
+# a marker for every located event, and the verdict is drawn; then a click on the first event's
+# row is answered (the row and its map marker selected). The basemap is not part of it: it
+# loads beside and is timed on its own.
+DRAWN = """() => { const t = window.mrec && window.mrec.trip; return !!(t
+  && document.querySelectorAll('#events-table tbody tr').length === t.data.events.length
   && document.querySelectorAll('.trip-map path.trip-leg').length
-  && document.querySelector('[data-testid=trip-axis] svg')
-  && document.querySelectorAll('#events-table tbody tr').length === t.data.events.length); }"""
+  && document.querySelectorAll('.trip-map .ev-mark').length === t.map.eventMarkers.size
+  && document.querySelector('[data-testid=verdict]')); }"""
+ANSWERED = """() => { const row = document.querySelector('#events-table tbody tr[data-event]');
+  return !row || (row.classList.contains('selected')
+    && !!document.querySelector(`.trip-map .map-event.selected [data-event="${row.dataset.event}"]`)); }"""
 BASEMAP = "() => !!(window.mrec && window.mrec.trip && window.mrec.trip.map.basemap)"
-# the page's own marks, ms since navigation: trip drawn, basemap drawn (js/trip.js, js/tripmap.js)
-MARKS = """() => Object.fromEntries(['mrec:trip-drawn', 'mrec:trip-basemap-drawn'].map(
-  (n) => [n, Math.round(performance.getEntriesByName(n)[0]?.startTime ?? -1)]))"""
+# the page's own marks, ms since navigation (js/app.js, js/trip.js, js/tripmap.js) and the document's
+MARKS = """() => { const nav = performance.getEntriesByType('navigation')[0];
+  const out = {response_end: Math.round(nav.responseEnd), dom_content_loaded: Math.round(nav.domContentLoadedEventEnd)};
+  for (const e of performance.getEntriesByType('mark')) if (e.name.startsWith('mrec:')) out[e.name.slice(5)] = Math.round(e.startTime);
+  return out; }"""
 
 COUNT_FRAMES = """(() => { window.__frames = 0; const raf = window.requestAnimationFrame.bind(window);
   window.requestAnimationFrame = (cb) => { window.__frames++; return raf(cb); }; })();"""
@@ -61,6 +72,72 @@ def task_s(cdp) -> float:
     return metrics["TaskDuration"]
 
 
+def visit(context, url: str) -> dict:
+    """One visit: navigation to usable, to the basemap, the page's marks, the main thread's
+    task time, what came from the server (requests and bytes) and the idle frames after."""
+    page = context.new_page()
+    page.add_init_script(COUNT_FRAMES)
+    cdp = context.new_cdp_session(page)
+    cdp.send("Performance.enable")
+    cdp.send("Network.enable")
+    net = {"requests": 0, "from_cache": 0, "not_modified": 0, "bytes": 0}
+    cached: set[str] = set()
+
+    def on_response(e):
+        r = e["response"]
+        if r.get("fromDiskCache") or r.get("fromMemoryCache") or e["requestId"] in cached:
+            net["from_cache"] += 1
+        else:
+            net["requests"] += 1
+            net["not_modified"] += r["status"] == 304
+
+    cdp.on("Network.requestServedFromCache", lambda e: cached.add(e["requestId"]))
+    cdp.on("Network.responseReceived", on_response)
+    cdp.on("Network.loadingFinished", lambda e: net.__setitem__("bytes", net["bytes"] + e["encodedDataLength"]))
+    t0 = time.perf_counter()
+    page.goto(url)
+    page.wait_for_function(DRAWN, timeout=120_000)
+    first = page.locator("#events-table tbody tr[data-event]").first
+    if first.count():
+        first.click()
+    page.wait_for_function(ANSWERED, timeout=120_000)
+    usable_s = time.perf_counter() - t0
+    usable_task_s = task_s(cdp)
+    page.wait_for_function(BASEMAP, timeout=120_000)
+    basemap_s = time.perf_counter() - t0
+    row = {
+        "usable_ms": round(usable_s * 1000),
+        "basemap_ms": round(basemap_s * 1000),
+        "main_thread_ms_to_usable": round(usable_task_s * 1000),
+        "main_thread_ms_to_basemap": round(task_s(cdp) * 1000),
+        "marks_ms": page.evaluate(MARKS),
+        "load_average": round(os.getloadavg()[0], 1),
+    }
+    page.wait_for_timeout(2000)  # let Leaflet's fit and the tooltips settle
+    before = page.evaluate("window.__frames")
+    page.wait_for_timeout(3000)
+    row["idle_frames_in_3_s"] = page.evaluate("window.__frames") - before
+    row["network"] = dict(net)
+    page.close()
+    return row
+
+
+def summarise(rows: list[dict]) -> dict:
+    """Median and range of each figure over the visits, the visits themselves beside."""
+
+    def spread(key: str) -> dict:
+        xs = [r[key] for r in rows]
+        return {"median": round(statistics.median(xs)), "min": min(xs), "max": max(xs)}
+
+    return {
+        "usable_ms": spread("usable_ms"),
+        "basemap_ms": spread("basemap_ms"),
+        "main_thread_ms_to_usable": spread("main_thread_ms_to_usable"),
+        "load_average": [r["load_average"] for r in rows],
+        "visits": rows,
+    }
+
+
 def main() -> None:
     from playwright.sync_api import sync_playwright
 
@@ -70,16 +147,14 @@ def main() -> None:
     ap.add_argument(
         "--scale", type=float, default=1.0, help="the storage box's duration scale (1: its full trip, about 4.4 h)"
     )
+    ap.add_argument("--rounds", type=int, default=5, help="cold and warm visits, each")
     args = ap.parse_args()
     out: dict[str, object] = {"scenario": "storage-box", "duration_scale": args.scale}
     image = simulate("storage-box", seed=1, duration_scale=args.scale).image()
     with tempfile.TemporaryDirectory() as tmp:
         worker = WorkerProcess(Path(tmp), keep_output=False)
         try:
-            with (
-                ServerThread(load_settings(Path(tmp), lease_s=30.0)) as srv,
-                httpx.Client(base_url=srv.url, timeout=600) as c,
-            ):
+            with ServerThread(load_settings(Path(tmp), lease_s=30.0)) as srv, srv.client(timeout_s=600) as c:
                 t0 = time.perf_counter()
                 body = upload(c, image, "storage-box.bin")
                 assert wait_job(c, body["job"]["id"], worker)["state"] == "done"
@@ -107,36 +182,18 @@ def main() -> None:
                 chromium, flags = chromium_flags()
                 with sync_playwright() as pw:
                     browser = pw.chromium.launch(executable_path=chromium, headless=True, args=flags)
-                    loads, basemaps, frames, cpu, basemap_cpu, marks = [], [], [], [], [], []
-                    for _ in range(3):
-                        page = browser.new_page(viewport={"width": 1280, "height": 900})
-                        page.add_init_script(COUNT_FRAMES)
-                        cdp = page.context.new_cdp_session(page)
-                        cdp.send("Performance.enable")
-                        t0 = time.perf_counter()
-                        page.goto(f"{srv.url}/#/dumps/{dump_id}/trip")
-                        page.wait_for_function(USABLE, timeout=120_000)
-                        loads.append(time.perf_counter() - t0)
-                        cpu.append(task_s(cdp))
-                        page.wait_for_function(BASEMAP, timeout=120_000)
-                        basemaps.append(time.perf_counter() - t0)
-                        basemap_cpu.append(task_s(cdp))
-                        marks.append(page.evaluate(MARKS))
-                        page.wait_for_timeout(2000)  # let Leaflet's fit and the tooltips settle
-                        before = page.evaluate("window.__frames")
-                        page.wait_for_timeout(5000)
-                        frames.append(page.evaluate("window.__frames") - before)
-                        page.close()
+                    visits = {"cold": [], "warm": []}
+                    for _ in range(args.rounds):
+                        # cold: a fresh context (empty cache); warm: a second page in the same context
+                        context = browser.new_context(viewport={"width": 1280, "height": 900})
+                        context.add_cookies(srv.browser_cookies())
+                        for kind in ("cold", "warm"):
+                            visits[kind].append(visit(context, f"{srv.url}/#/dumps/{dump_id}/trip"))
+                        context.close()
                     browser.close()
-                out["page_to_usable_ms_median"] = round(statistics.median(loads) * 1000, 1)
-                out["page_to_usable_ms_all"] = [round(x * 1000) for x in loads]
-                out["page_to_basemap_drawn_ms_median"] = round(statistics.median(basemaps) * 1000, 1)
-                # the renderer's main-thread time (CPU, not wall clock: the wall clock on a shared,
-                # loaded machine is mostly waiting for a core)
-                out["page_marks_ms"] = marks
-                out["main_thread_ms_to_usable_median"] = round(statistics.median(cpu) * 1000, 1)
-                out["main_thread_ms_to_basemap_median"] = round(statistics.median(basemap_cpu) * 1000, 1)
-                out["idle_animation_frames_in_5_s"] = frames
+                for kind, rows in visits.items():
+                    out[kind] = summarise(rows)
+                out["load_average_after"] = [round(x, 1) for x in os.getloadavg()]
         finally:
             worker.stop()
             print(json.dumps(out, indent=2))  # what was measured, also when a step failed

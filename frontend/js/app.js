@@ -9,11 +9,6 @@
 
 import { UploadManager } from "./upload.js";
 import { api, toSignIn } from "./api.js";
-import * as fleet from "./fleet.js";
-import * as recording from "./recording.js";
-import * as live from "./live.js";
-import * as board from "./board.js";
-import * as admin from "./admin.js";
 import { esc } from "./format.js";
 import { parseHash } from "./url.js";
 import { store } from "./store.js";
@@ -25,6 +20,7 @@ import { store } from "./store.js";
  * @typedef {(el: HTMLElement, route: Route, app: AppContext) => View | Promise<View>} Mount
  */
 
+performance.mark("mrec:shell-start"); // the shell's modules are loaded (benchmarks/trip_page.py reads the marks)
 const main = /** @type {HTMLElement} */ (document.getElementById("app"));
 /** @type {{pattern: RegExp, mount: Mount, nav: string, title: string}[]} */
 const routes = [];
@@ -40,13 +36,20 @@ export function registerRoute(pattern, mount, nav, title) {
   routes.push({ pattern, mount, nav, title });
 }
 
-registerRoute(/^\/$/, fleet.mount, "fleet", "mrec");
-registerRoute(/^\/recordings\/(\d+)$/, recording.mount, "fleet", "mrec · recording");
-// The trip page brings the map library and its basemap: loaded when first shown, not by every page.
-registerRoute(/^\/dumps\/(\d+)\/trip$/, (el, r) => import("./trip.js").then((m) => m.mount(el, r)), "fleet", "mrec · trip");
-registerRoute(/^\/live$/, live.mount, "live", "mrec · live");
-registerRoute(/^\/boards\/(\d+)$/, board.mount, "fleet", "mrec · board");
-registerRoute(/^\/admin$/, admin.mount, "admin", "mrec · admin");
+/**
+ * A page whose module (and what only it needs: uPlot and the charts, the 3D viewer, Leaflet and
+ * the basemap) is loaded when the page is first shown, not by every page: the trip page never
+ * loads the charts' or the 3D view's code, the fleet page no map (docs/frontend.md).
+ * @param {() => Promise<{mount: Mount}>} load @returns {Mount}
+ */
+const lazy = (load) => (el, route, app) => load().then((m) => m.mount(el, route, app));
+
+registerRoute(/^\/$/, lazy(() => import("./fleet.js")), "fleet", "mrec");
+registerRoute(/^\/recordings\/(\d+)$/, lazy(() => import("./recording.js")), "fleet", "mrec · recording");
+registerRoute(/^\/dumps\/(\d+)\/trip$/, lazy(() => import("./trip.js")), "fleet", "mrec · trip");
+registerRoute(/^\/live$/, lazy(() => import("./live.js")), "live", "mrec · live");
+registerRoute(/^\/boards\/(\d+)$/, lazy(() => import("./board.js")), "fleet", "mrec · board");
+registerRoute(/^\/admin$/, lazy(() => import("./admin.js")), "admin", "mrec · admin");
 
 const picker = /** @type {HTMLInputElement} */ (document.getElementById("file-picker"));
 /** @type {AppContext} */
@@ -164,6 +167,7 @@ api.session().then(
       toSignIn();
       return;
     }
+    performance.mark("mrec:session");
     store.set("user", me);
     showWho(me);
     route();

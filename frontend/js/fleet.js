@@ -13,6 +13,17 @@ import { store } from "./store.js";
  */
 
 /**
+ * A board row's airspeed cell: whether a pitot is fitted (its airspeed shown), a switch for an
+ * admin (issue 15 item 11), a word for everyone else.
+ * @param {Board} b @param {boolean} isAdmin
+ */
+export function pitotCell(b, isAdmin) {
+  const title = b.measures_airspeed ? "Fitted with a pitot: its airspeed is shown" : "No pitot: its airspeed is not shown";
+  if (!isAdmin) return `<span class="muted" title="${title}">${b.measures_airspeed ? "pitot fitted" : "no pitot"}</span>`;
+  return `<label title="${title}"><input type="checkbox" data-pitot="${esc(b.serial)}"${b.measures_airspeed ? " checked" : ""}> pitot fitted</label><span class="bad pitot-error" role="alert"></span>`;
+}
+
+/**
  * "Truck 7 (#4242)", or "board #4242" while the board has no name of its own.
  * @param {{serial: number, name?: string | null}} b
  */
@@ -121,6 +132,7 @@ export async function mount(el, { params }, app) {
 
   function renderBoards() {
     const body = el.querySelector("#boards .body");
+    const isAdmin = (store.get().user?.fleets || []).some((f) => f.role === "admin");
     el.querySelector("#boards .count").textContent = state.boards.length ? `${state.boards.length}` : "";
     if (!state.boards.length) {
       body.innerHTML = `<div class="empty"><h2>No boards yet</h2>
@@ -131,7 +143,7 @@ export async function mount(el, { params }, app) {
       return;
     }
     body.innerHTML = `<div class="table-scroll"><table class="data" id="boards-table"><thead><tr>
-      <th>Board</th><th>Calibration</th><th>Events</th><th class="num">Recordings</th><th class="num">Dumps</th><th>Last dump received</th><th>Last recorded (UTC)</th><th>Notes</th></tr></thead>
+      <th>Board</th><th>Calibration</th><th>Events</th><th class="num">Recordings</th><th class="num">Dumps</th><th>Last dump received</th><th>Last recorded (UTC)</th><th title="Airspeed is shown only for a board fitted with a pitot">Airspeed</th><th>Notes</th></tr></thead>
       <tbody>${[...state.boards]
         .sort((a, b) => badnessKey(b.event_counts) - badnessKey(a.event_counts)) // a box that had a bad trip comes first
         .map(
@@ -140,12 +152,16 @@ export async function mount(el, { params }, app) {
             <td class="events" data-testid="board-events">${countsHtml(b.event_counts)}${b.events_unreviewed ? ` <span class="muted">· ${b.events_unreviewed} unreviewed</span>` : ""}</td>
             <td class="num">${esc(b.n_recordings ?? 0)}</td><td class="num">${esc(b.n_dumps ?? "–")}</td>
             <td>${b.last_dump_id != null ? `<span title="dump ${esc(b.last_dump_id)}">${esc(utc(b.last_dump_at))}</span>` : "–"}</td><td>${esc(utc(b.last_recorded_utc))}</td>
+            <td class="pitot">${pitotCell(b, isAdmin)}</td>
             <td class="muted">${esc(b.notes || "")}</td></tr>`,
         )
         .join("")}</tbody></table></div>`;
+    body.querySelectorAll("input[data-pitot]").forEach((input) =>
+      input.addEventListener("change", () => setPitot(/** @type {HTMLInputElement} */ (input))),
+    );
     body.querySelectorAll("tr[data-board]").forEach((tr) =>
       tr.addEventListener("click", (e) => {
-        if (/** @type {HTMLElement} */ (e.target).closest("a")) return; // its own link (the board page)
+        if (/** @type {HTMLElement} */ (e.target).closest("a, label")) return; // its own link (the board page), the pitot switch
         state.board = tr.dataset.board;
         boardSel.value = state.board;
         saveParams();
@@ -153,6 +169,25 @@ export async function mount(el, { params }, app) {
         loadRecordings();
       }),
     );
+  }
+
+  /** An admin's pitot switch on a board row: PATCH the board, then show what the server kept. @param {HTMLInputElement} input */
+  async function setPitot(input) {
+    const serial = Number(input.dataset.pitot);
+    input.disabled = true;
+    const note = /** @type {HTMLElement} */ (input.closest("td").querySelector(".pitot-error"));
+    try {
+      const b = await api.editBoard(serial, { measures_airspeed: input.checked, clear_transport_profile: false });
+      boardById.set(serial, b);
+      state.boards = state.boards.map((x) => (x.serial === serial ? b : x));
+      store.set("fleet", { boards: state.boards });
+      input.checked = b.measures_airspeed;
+      note.textContent = "";
+    } catch (err) {
+      input.checked = !input.checked; // not changed: the box says what the board has
+      note.textContent = err.message;
+    }
+    input.disabled = false;
   }
 
   function renderBoardOptions() {

@@ -4,7 +4,7 @@
 
 import { api, openLiveSocket } from "./api.js";
 import { TimeGroup, panelChart, traceChart, gridSizes, chartPanel, panelsHtml } from "./charts.js";
-import { PANELS, TRACE } from "./fields.js";
+import { PANELS, TRACE, field, panelsFor } from "./fields.js";
 import { esc, duration, num, plural } from "./format.js";
 import { Viewer3D } from "./viewer3d.js";
 import { store } from "./store.js";
@@ -183,8 +183,19 @@ export function mount(el) {
   const group = new TimeGroup();
   /** @type {Record<string, any>} uPlot per panel key (speed, roll, heading, alt) */
   const charts = {};
-  PANELS.forEach((p, i) => {
-    const last = i === PANELS.length - 1;
+  /**
+   * What the connected board measures (issue 15 item 11): airspeed only where a pitot is fitted
+   * (the board's `measures_airspeed`). Unknown until the board says who it is, and false for a
+   * board the store has not seen: its differential-pressure noise is not drawn as airspeed.
+   * @type {{serial: number | null, known: boolean, measures_airspeed: boolean}}
+   */
+  const boardFlags = { serial: null, known: false, measures_airspeed: false };
+  /** @type {import("./fields.js").Panel[]} the panels as drawn, without what the board does not measure */
+  let panels = panelsFor(boardFlags);
+
+  /** @param {import("./fields.js").Panel} p @param {number} i */
+  function buildChart(p, i) {
+    const last = i === panels.length - 1;
     charts[p.key] = panelChart(host(p.id), group, p, buffer.panelData(p), {
       legendHost: $(p.id).querySelector(".readout"),
       xLabel: last ? "time since the stream started (m:ss)" : "time (m:ss)",
@@ -193,7 +204,88 @@ export function mount(el) {
       height: sz.plotH,
       zoom: false, // the window scrolls; hover still reads values
     });
-  });
+  }
+  panels.forEach(buildChart);
+
+  /** Redraw the panels whose fields changed with the board's flags, and say what is left out. */
+  function applyBoardFlags() {
+    const next = panelsFor(boardFlags);
+    next.forEach((p, i) => {
+      if (p.fields.join() !== panels[i].fields.join()) {
+        group.remove(charts[p.key]); // its legend goes with it
+        panels[i] = p;
+        buildChart(p, i);
+        dirty = true;
+      }
+      panels[i] = p;
+      renderPitot(p);
+    });
+  }
+
+  /**
+   * The note on a panel with a field the board does not measure, and the pitot switch an admin
+   * uses to say the board has one (or has none): PATCH /api/boards/{serial}.
+   * @param {import("./fields.js").Panel} p
+   */
+  function renderPitot(p) {
+    const head = $(p.id).querySelector("h3");
+    const airspeedPanel = PANELS.find((q) => q.key === p.key)?.fields.some((n) => field(n).measured_if === "measures_airspeed");
+    let box = head.querySelector(".pitot");
+    if (!airspeedPanel || boardFlags.serial == null) {
+      box?.remove();
+      return;
+    }
+    if (!box) {
+      box = document.createElement("span");
+      box.className = "pitot panel-note muted";
+      box.innerHTML = `<span class="unmeasured-note" data-testid="unmeasured-note"></span>
+        <label title="Fitted with a pitot: its airspeed is measured and shown (a board setting)"><input type="checkbox" id="pitot-toggle" data-testid="pitot-toggle"> pitot fitted</label>`;
+      head.append(box);
+      box.querySelector("input").addEventListener("change", (e) => setPitot(/** @type {HTMLInputElement} */ (e.target)));
+    }
+    const note = /** @type {HTMLElement} */ (box.querySelector(".unmeasured-note"));
+    note.dataset.unmeasured = p.unmeasured.join(",");
+    note.textContent = p.unmeasured.length ? `${p.unmeasured.map((n) => field(n).label).join(", ")}: not measured on this board (no pitot)` : "";
+    const toggle = /** @type {HTMLInputElement} */ (box.querySelector("input"));
+    toggle.checked = boardFlags.measures_airspeed;
+    const admin = (store.get().user?.fleets || []).some((f) => f.role === "admin");
+    toggle.disabled = !admin || !boardFlags.known;
+    toggle.title = !admin
+      ? "only a fleet admin changes a board's settings"
+      : !boardFlags.known
+        ? "the board is stored once it has recorded (Start) or its flash was downloaded"
+        : "";
+  }
+
+  /** @param {HTMLInputElement} toggle */
+  async function setPitot(toggle) {
+    const serial = boardFlags.serial;
+    if (serial == null) return;
+    toggle.disabled = true;
+    const b = await guarded(() => api.editBoard(serial, { measures_airspeed: toggle.checked, clear_transport_profile: false }));
+    if (b && boardFlags.serial === serial) boardFlags.measures_airspeed = b.measures_airspeed;
+    applyBoardFlags();
+  }
+
+  /** Ask the store what the session's board measures, once per board (again once it is stored). */
+  let boardAsked = ""; // the last question: board serial, and whether it had recorded by then
+  async function syncBoard(s) {
+    const serial = s?.board?.serial ?? null;
+    const ask = `${serial}:${s?.recording_id != null}`;
+    if (ask === boardAsked || (serial === boardFlags.serial && boardFlags.known)) return;
+    boardAsked = ask;
+    if (serial !== boardFlags.serial) Object.assign(boardFlags, { serial, known: false, measures_airspeed: false });
+    if (serial != null) {
+      try {
+        const b = await api.board(serial);
+        if (boardFlags.serial !== serial || disposed) return;
+        Object.assign(boardFlags, { known: true, measures_airspeed: b.measures_airspeed });
+      } catch (err) {
+        if (/** @type {any} */ (err).status !== 404) showError(`board ${serial}: ${err.message}`);
+      }
+    }
+    if (!disposed) applyBoardFlags();
+  }
   const trace = traceChart(host(TRACE.id), buffer.track, { width: sz.leftW, height: sz.traceH });
   const viewHost = $("view3d").querySelector(".viewer-frame-wrap");
   viewHost.style.height = `${sz.viewH}px`;
@@ -201,7 +293,7 @@ export function mount(el) {
 
   function resetCurves() {
     buffer = new LiveBuffer();
-    PANELS.forEach((p) => charts[p.key].setData(buffer.panelData(p), false));
+    panels.forEach((p) => charts[p.key].setData(buffer.panelData(p), false));
     group.setBands([]);
     trace.setTrack(buffer.track);
     dirty = true;
@@ -213,7 +305,7 @@ export function mount(el) {
       dirty = false;
       const tMax = buffer.newest ?? WINDOW_S;
       const tMin = Math.max(buffer.cols.t_s.length ? /** @type {number} */ (buffer.cols.t_s[0]) : 0, tMax - WINDOW_S);
-      for (const p of PANELS) charts[p.key].setData(buffer.panelData(p), false);
+      for (const p of panels) charts[p.key].setData(buffer.panelData(p), false);
       group.setZoom(tMin, Math.max(tMax, tMin + 1));
       group.setBands(buffer.gaps);
       if (buffer.newest != null) group.setPlayhead(buffer.newest); // the readouts rest on "now"
@@ -341,6 +433,7 @@ export function mount(el) {
     noteRecords(s);
     if (prev && prev.streaming && !s.streaming && s.recording_id != null) settleRecords(s.recording_id);
     if (s.viewer) viewer.attach({ ...s.viewer });
+    syncBoard(s);
     renderStatus();
   }
 
@@ -356,6 +449,7 @@ export function mount(el) {
           if (first.viewer) viewer.attach({ ...first.viewer });
         }
       }
+      syncBoard(current());
       renderStatus();
     } else if (msg.type === "status") {
       updateSession(msg.session);
@@ -442,7 +536,7 @@ export function mount(el) {
 
   // For the browser tests and for people poking at the page from the console.
   window.mrec = Object.assign(window.mrec || {}, {
-    live: { charts, trace, group, viewer, get buffer() { return buffer; }, get sessionId() { return currentId; } },
+    live: { charts, trace, group, viewer, boardFlags, get buffer() { return buffer; }, get sessionId() { return currentId; } },
   });
 
   return {

@@ -63,6 +63,9 @@ export function saveTileSetting(value) {
   else localStorage.removeItem(TILE_SETTING_KEY);
 }
 
+/** Resolves once the browser has painted the page as it is now (the next frame, then a task). */
+export const afterPaint = () => new Promise((resolve) => requestAnimationFrame(() => setTimeout(resolve, 0)));
+
 /** @type {Promise<{land: any, borders: any, places: any[]}> | null} */
 let basemapOnce = null;
 
@@ -75,8 +78,9 @@ export function loadBasemap() {
         return r.json();
       });
     basemapOnce = Promise.all([
-      json("vendor/basemap/countries-50m.json"),
-      json("vendor/basemap/places.json"),
+      // beside this module, so under its release path (cached for good: backend/api/static.py)
+      json(new URL("../vendor/basemap/countries-50m.json", import.meta.url)),
+      json(new URL("../vendor/basemap/places.json", import.meta.url)),
       import("../vendor/topojson-client/index.js"),
     ]).then(([topo, places, { feature, mesh }]) => ({
       land: feature(topo, topo.objects.land),
@@ -113,14 +117,21 @@ export class TripMap {
     this.selected = null;
     this.basemap = null;
     this.tiles = null;
+    this.disposed = false;
     this._onView = () => this.drawPlaces();
     this.map.on("moveend", this._onView);
     this.addLegend();
   }
 
-  /** Draw the basemap (built-in, and the configured tile source above it if there is one). */
+  /**
+   * Draw the basemap (built-in, and the configured tile source above it if there is one), after
+   * the page as it is now has been painted: projecting the land's 60,000 points is the page's
+   * largest task, and the trip, the table and the verdict come first (issue 14 section 4).
+   */
   async drawBasemap() {
     const data = await loadBasemap();
+    await afterPaint();
+    if (this.disposed) return;
     const common = { renderer: this.baseRenderer, interactive: false };
     this.basemap = {
       // the land's outline is the coastline: one layer, not a second copy of its 60,000 points
@@ -263,6 +274,7 @@ export class TripMap {
   }
 
   dispose() {
+    this.disposed = true;
     this.map.off("moveend", this._onView);
     this.map.remove();
   }

@@ -1,0 +1,54 @@
+"""The dashboard's files on a real server (backend/api/static.py): the page names its scripts and
+styles under a release path cached for good, the release changes when any file does (and the old
+path is then served revalidated, never cached for good), every other file is revalidated with its
+ETag (304, no body), and the security headers stay on all of them."""
+
+from __future__ import annotations
+
+import re
+import shutil
+
+from server_testkit import ServerThread
+
+from backend.api.static import CACHE_FOR_GOOD, REVALIDATE
+from backend.settings import load_settings
+
+
+def _release(client) -> str:
+    page = client.get("/")
+    assert page.status_code == 200 and page.headers["cache-control"] == REVALIDATE
+    (release,) = set(re.findall(r'src="r/([0-9a-f]+)/js/app\.js"', page.text))
+    assert f'href="r/{release}/css/app.css"' in page.text
+    assert "content-security-policy" in page.headers
+    return release
+
+
+def test_release_paths_are_cached_for_good_and_the_rest_revalidated(client):
+    release = _release(client)
+    js = client.get(f"/r/{release}/js/app.js")
+    assert js.status_code == 200 and js.headers["cache-control"] == CACHE_FOR_GOOD
+    assert js.headers["content-type"].startswith(("text/javascript", "application/javascript"))
+    assert js.text == client.get("/js/app.js").text
+    assert client.get(f"/r/{release}/vendor/basemap/countries-50m.json").headers["cache-control"] == CACHE_FOR_GOOD
+    assert client.get(f"/r/{release}/js/nope.js").status_code == 404
+
+    plain = client.get("/js/app.js")
+    assert plain.headers["cache-control"] == REVALIDATE and plain.headers["etag"]
+    again = client.get("/js/app.js", headers={"If-None-Match": plain.headers["etag"]})
+    assert again.status_code == 304 and again.content == b""
+    page = client.get("/")
+    assert client.get("/", headers={"If-None-Match": page.headers["etag"]}).status_code == 304
+    assert client.get("/index.html").text == page.text
+
+
+def test_a_changed_file_makes_a_new_release_and_the_old_one_is_not_cached(tmp_path, data_dir):
+    frontend = tmp_path / "frontend"
+    shutil.copytree(load_settings(data_dir).frontend_dir, frontend)
+    with ServerThread(load_settings(data_dir, frontend_dir=frontend)) as srv, srv.client() as c:
+        old = _release(c)
+        (frontend / "js" / "format.js").write_text((frontend / "js" / "format.js").read_text() + "\n// changed\n")
+        new = _release(c)
+        assert new != old
+        stale = c.get(f"/r/{old}/js/format.js")  # a page opened before the change: today's file, revalidated
+        assert stale.status_code == 200 and stale.text.endswith("// changed\n")
+        assert stale.headers["cache-control"] == REVALIDATE

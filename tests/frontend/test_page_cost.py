@@ -1,0 +1,82 @@
+"""What a page costs to open, structurally (issue 14 section 4, "usable in under 1 s"; the
+timings themselves are in benchmarks/trip_page.py): the trip page loads neither the charts
+(uPlot) nor the 3D viewer's code, the fleet page no map, and a second visit to the trip page
+fetches no static file from the server again (they are under a release path, cached for good:
+backend/api/static.py). Measured with Chrome's own network events, on a real server."""
+
+from __future__ import annotations
+
+import pytest
+from frontend_testkit import upload, wait_job
+
+pytestmark = pytest.mark.browser
+
+TRIP_DRAWN = "() => !!(window.mrec && window.mrec.trip && window.mrec.trip.map.basemap)"
+
+
+class Network:
+    """Chrome's network events of one page: each response, and whether the cache answered it."""
+
+    def __init__(self, page):
+        self.responses: list[dict] = []
+        self._cached: set[str] = set()
+        cdp = page.context.new_cdp_session(page)
+        cdp.on("Network.requestServedFromCache", lambda e: self._cached.add(e["requestId"]))
+        cdp.on("Network.responseReceived", self._on_response)
+        cdp.send("Network.enable")
+
+    def _on_response(self, e) -> None:
+        r = e["response"]
+        from_cache = bool(r.get("fromDiskCache") or r.get("fromMemoryCache") or e["requestId"] in self._cached)
+        self.responses.append({"url": r["url"], "status": r["status"], "from_cache": from_cache})
+
+    def urls(self) -> list[str]:
+        return [r["url"] for r in self.responses]
+
+    def from_server(self, server_url: str) -> list[dict]:
+        """The static files the server was asked for (not the API, not the cache)."""
+        return [
+            r
+            for r in self.responses
+            if r["url"].startswith(server_url) and "/api/" not in r["url"] and not r["from_cache"]
+        ]
+
+
+@pytest.fixture
+def trip_dump(server, client, worker, dump_image) -> int:
+    body = upload(client, dump_image)
+    assert wait_job(client, body["job"]["id"], worker)["state"] == "done"
+    return body["dump"]["id"]
+
+
+def test_the_trip_page_loads_only_its_code_and_a_second_visit_fetches_no_static_file(server, trip_dump, make_page):
+    rp = make_page(1280, 900)
+    first = Network(rp.page)
+    rp.page.goto(f"{server.url}/#/dumps/{trip_dump}/trip")
+    rp.page.wait_for_function(TRIP_DRAWN)
+    loaded = first.urls()
+    assert any(u.endswith("/js/trip.js") for u in loaded) and any("leaflet" in u for u in loaded)
+    for code in ("viewer3d.js", "charts.js", "uPlot.esm.js", "recording.js", "live.js"):
+        assert not any(u.endswith(code) for u in loaded), f"the trip page loaded {code}"
+    # the page's files are under one release path, cached for good
+    scripts = [u for u in loaded if u.endswith(".js")]
+    assert scripts and all("/r/" in u for u in scripts), scripts
+
+    # a second visit in the same browser: the page is revalidated (304), nothing else is fetched
+    page = rp.context.new_page()
+    again = Network(page)
+    page.goto(f"{server.url}/#/dumps/{trip_dump}/trip")
+    page.wait_for_function(TRIP_DRAWN)
+    fetched = again.from_server(server.url)
+    assert [r["status"] for r in fetched] == [304], fetched  # the document only, unchanged
+    assert any(r["from_cache"] and r["url"].endswith("/js/trip.js") for r in again.responses)
+    assert rp.errors == []
+
+
+def test_the_fleet_page_loads_no_map_and_no_3d_viewer(server, make_page):
+    rp = make_page(1280, 800)
+    net = Network(rp.page)
+    rp.page.goto(f"{server.url}/#/")
+    rp.page.wait_for_selector("#boards .body .empty, #boards-table")
+    for code in ("leaflet-src.esm.js", "countries-50m.json", "viewer3d.js", "uPlot.esm.js", "trip.js"):
+        assert not any(u.endswith(code) for u in net.urls()), f"the fleet page loaded {code}"
