@@ -40,7 +40,7 @@ from backend.settings import load_settings  # noqa: E402
 DRAWN = """() => { const t = window.mrec && window.mrec.trip; return !!(t
   && document.querySelectorAll('#events-table tbody tr').length === t.data.events.length
   && document.querySelectorAll('.trip-map path.trip-leg').length
-  && document.querySelectorAll('.trip-map .ev-mark').length === t.map.eventMarkers.size
+  && document.querySelectorAll('.trip-map .map-event .ev-mark').length === t.map.eventMarkers.size
   && document.querySelector('[data-testid=verdict]')); }"""
 ANSWERED = """() => { const row = document.querySelector('#events-table tbody tr[data-event]');
   return !row || (row.classList.contains('selected')

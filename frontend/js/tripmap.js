@@ -63,6 +63,18 @@ export function saveTileSetting(value) {
   else localStorage.removeItem(TILE_SETTING_KEY);
 }
 
+const POINTS_PER_SLICE = 4000; // the basemap's points projected per task (a few ms on a quiet core)
+
+/** A multi-part feature as one feature per part (a polygon, a line), so it can be drawn in slices. @param {any} f */
+function featureParts(f) {
+  const single = { MultiPolygon: "Polygon", MultiLineString: "LineString" }[f.geometry?.type];
+  if (!single) return [f];
+  return f.geometry.coordinates.map((c) => ({ type: "Feature", properties: f.properties || {}, geometry: { type: single, coordinates: c } }));
+}
+
+/** How many positions a GeoJSON coordinates array holds. @param {any[]} c @returns {number} */
+const pointCount = (c) => (Array.isArray(c[0]) ? c.reduce((n, x) => n + pointCount(x), 0) : 1);
+
 /** Resolves once the browser has painted the page as it is now (the next frame, then a task). */
 export const afterPaint = () => new Promise((resolve) => requestAnimationFrame(() => setTimeout(resolve, 0)));
 
@@ -125,20 +137,20 @@ export class TripMap {
 
   /**
    * Draw the basemap (built-in, and the configured tile source above it if there is one), after
-   * the page as it is now has been painted: projecting the land's 60,000 points is the page's
-   * largest task, and the trip, the table and the verdict come first (issue 14 section 4).
+   * the page as it is now has been painted, and a slice at a time: projecting the land's 60,000
+   * points was the page's longest task, and a click on the table or the map waited for it. The
+   * trip, the table and the verdict come first; between slices the page answers (issue 14 section 4).
    */
   async drawBasemap() {
     const data = await loadBasemap();
     await afterPaint();
     if (this.disposed) return;
     const common = { renderer: this.baseRenderer, interactive: false };
-    this.basemap = {
-      // the land's outline is the coastline: one layer, not a second copy of its 60,000 points
-      land: L.geoJSON(data.land, { ...common, style: { color: COAST, weight: 1, fill: true, fillColor: LAND, fillOpacity: 1 } }).addTo(this.map),
-      borders: L.geoJSON(data.borders, { ...common, style: { color: BORDER, weight: 0.8, dashArray: "4 3", fill: false } }).addTo(this.map),
-      places: data.places,
-    };
+    // the land's outline is the coastline: one layer, not a second copy of its 60,000 points
+    const land = L.geoJSON(null, { ...common, style: { color: COAST, weight: 1, fill: true, fillColor: LAND, fillOpacity: 1 } }).addTo(this.map);
+    const borders = L.geoJSON(null, { ...common, style: { color: BORDER, weight: 0.8, dashArray: "4 3", fill: false } }).addTo(this.map);
+    if (!(await this.addInSlices(land, data.land)) || !(await this.addInSlices(borders, data.borders))) return;
+    this.basemap = { land, borders, places: data.places };
     this.map.attributionControl.setPrefix("Leaflet");
     this.map.attributionControl.addAttribution("Natural Earth (world-atlas) · places: GeoNames");
     const tiles = tileSetting();
@@ -146,6 +158,25 @@ export class TripMap {
     this.overlay.bringToFront?.();
     this.drawPlaces();
     performance.mark("mrec:trip-basemap-drawn"); // benchmarks/trip_page.py reads it
+  }
+
+  /**
+   * Add a GeoJSON feature's parts to `group` about POINTS_PER_SLICE points per task, giving the
+   * page back between slices. False: the map was disposed meanwhile.
+   * @param {any} group an L.GeoJSON on the map @param {any} geojson a Feature or FeatureCollection
+   */
+  async addInSlices(group, geojson) {
+    let points = 0;
+    for (const part of (geojson.type === "FeatureCollection" ? geojson.features : [geojson]).flatMap(featureParts)) {
+      group.addData(part);
+      points += pointCount(part.geometry.coordinates);
+      if (points >= POINTS_PER_SLICE) {
+        points = 0;
+        await new Promise((resolve) => setTimeout(resolve, 0));
+        if (this.disposed) return false;
+      }
+    }
+    return true;
   }
 
   /** Label the largest places in view that do not overlap (about one per 150 x 24 px). */

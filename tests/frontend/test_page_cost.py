@@ -62,13 +62,14 @@ def test_the_trip_page_loads_only_its_code_and_a_second_visit_fetches_no_static_
     scripts = [u for u in loaded if u.endswith(".js")]
     assert scripts and all("/r/" in u for u in scripts), scripts
 
-    # a second visit in the same browser: the page is revalidated (304), nothing else is fetched
+    # a second visit in the same browser: only the page itself (1.6 kB, `no-cache`: asked for again,
+    # a 304 where the browser revalidates) comes from the server; no script, style or basemap
     page = rp.context.new_page()
     again = Network(page)
     page.goto(f"{server.url}/#/dumps/{trip_dump}/trip")
     page.wait_for_function(TRIP_DRAWN)
     fetched = again.from_server(server.url)
-    assert [r["status"] for r in fetched] == [304], fetched  # the document only, unchanged
+    assert [r["url"] for r in fetched] == [f"{server.url}/"], fetched
     assert any(r["from_cache"] and r["url"].endswith("/js/trip.js") for r in again.responses)
     assert rp.errors == []
 

@@ -28,6 +28,13 @@ def page(server, browser):
     pg.set_default_timeout(180_000)  # a guard against hangs on 2 busy cores, not a timing assertion
     pg.errors = []
     pg.on("pageerror", lambda exc: pg.errors.append(f"{exc}\n{exc.stack}"))
+    # the console's errors too, but not Chrome's line for an answer >= 400 (a board not stored yet: 404)
+    pg.on(
+        "console",
+        lambda m: (
+            pg.errors.append(m.text) if m.type == "error" and not m.text.startswith("Failed to load resource") else None
+        ),
+    )
     pg.route(
         "**/*",
         lambda route: (
@@ -54,9 +61,17 @@ def test_live_page_shows_airspeed_only_for_a_board_with_a_pitot(page, server, cl
     expect(toggle).not_to_be_checked()
     assert page.evaluate(SPEED_SERIES) == [SPEED]
 
-    page.select_option("#rate-select", "25")
+    page.select_option("#rate-select", "50")
     page.click("#start-btn")
-    page.wait_for_function("() => window.mrec.live.buffer.rows > 20")
+    expect(page.locator("#stop-btn")).to_be_enabled()  # streaming
+    assert page.errors == []
+    try:
+        page.wait_for_function("() => window.mrec.live.buffer.rows > 20", timeout=120_000)
+    except Exception:
+        state = page.evaluate("""() => ({rows: window.mrec.live.buffer.rows, id: window.mrec.live.sessionId,
+          records: document.querySelector('#st-records').textContent, rate: document.querySelector('#st-rate').textContent,
+          state: document.querySelector('#st-state').textContent, err: document.querySelector('#live-error').textContent})""")
+        raise AssertionError(f"{state} {page.errors}") from None
     assert page.evaluate(SPEED_SERIES) == [SPEED]  # the stream carries airspeed; it is not drawn
 
     # streaming stored the board: an admin says it has a pitot, from the live page

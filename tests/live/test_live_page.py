@@ -130,8 +130,8 @@ def test_live_route_streams_and_draws_like_the_recording_page(page, server, clie
     page.click("#recording-link")
     page.wait_for_function("id => window.mrec.recording && window.mrec.recording.id === id", arg=rec_id)
     assert page.evaluate("window.__sameDocument === true"), "opening the recording reloaded the page"
-    # the same colour per field; the recording page leaves airspeed out for a board without a
-    # pitot (measures_airspeed, issue 15 item 11), which the live page does not know yet
+    # the same colour per field; both pages leave airspeed out for a board without a pitot
+    # (measures_airspeed, issue 15 item 11; tests/live/test_live_airspeed.py)
     rec_colours = page.evaluate(SERIES_COLOURS, "mrec.recording.charts")
     unmeasured = set() if rec["measures_airspeed"] else {"airspeed"}
     assert set(rec_colours) == set(live_colours) - unmeasured
