@@ -65,8 +65,12 @@ export function saveTileSetting(value) {
 
 const POINTS_PER_SLICE = 4000; // the basemap's points projected per task (a few ms on a quiet core)
 
-/** A multi-part feature as one feature per part (a polygon, a line), so it can be drawn in slices. @param {any} f */
-function featureParts(f) {
+/**
+ * A multi-part feature (or bare geometry, as topojson's mesh gives) as one feature per part (a
+ * polygon, a line), so it can be drawn in slices. @param {any} g
+ */
+function featureParts(g) {
+  const f = g.type === "Feature" ? g : { type: "Feature", properties: {}, geometry: g };
   const single = { MultiPolygon: "Polygon", MultiLineString: "LineString" }[f.geometry?.type];
   if (!single) return [f];
   return f.geometry.coordinates.map((c) => ({ type: "Feature", properties: f.properties || {}, geometry: { type: single, coordinates: c } }));
