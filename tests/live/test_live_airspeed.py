@@ -15,6 +15,7 @@ from playwright.sync_api import expect
 
 pytestmark = pytest.mark.browser
 
+WAIT_MS = 120_000  # a guard against hangs on 2 busy cores (expect's own default is 5 s), not a timing assertion
 SPEED_SERIES = "() => window.mrec.live.charts.speed.series.slice(1).map((s) => s.label)"
 FIELDS = json.loads((Path(__file__).resolve().parents[2] / "frontend" / "fields.json").read_text())["fields"]
 SPEED, AIRSPEED = FIELDS["speed_mps"]["label"], FIELDS["airspeed_mps"]["label"]
@@ -52,28 +53,28 @@ def test_live_page_shows_airspeed_only_for_a_board_with_a_pitot(page, server, cl
     )
     page.select_option("#port-select", board.port_path)
     page.click("#connect-btn")
-    expect(page.locator("#st-state")).to_have_text("connected")
+    expect(page.locator("#st-state")).to_have_text("connected", timeout=WAIT_MS)
 
     # a board the store has not seen: no pitot, so no airspeed curve, and the page says why
     note = page.get_by_test_id("unmeasured-note")
-    expect(note).to_have_text(f"{AIRSPEED}: not measured on this board (no pitot)")
+    expect(note).to_have_text(f"{AIRSPEED}: not measured on this board (no pitot)", timeout=WAIT_MS)
     toggle = page.get_by_test_id("pitot-toggle")
-    expect(toggle).not_to_be_checked()
+    expect(toggle).not_to_be_checked(timeout=WAIT_MS)
     assert page.evaluate(SPEED_SERIES) == [SPEED]
 
     page.select_option("#rate-select", "50")
     page.click("#start-btn")
-    expect(page.locator("#stop-btn")).to_be_enabled()  # streaming: its live recording stores the board
-    expect(page.locator("#recording-link")).to_be_visible()
+    expect(page.locator("#stop-btn")).to_be_enabled(timeout=WAIT_MS)  # streaming: its live recording stores the board
+    expect(page.locator("#recording-link")).to_be_visible(timeout=WAIT_MS)
     assert page.errors == []
     assert page.evaluate(SPEED_SERIES) == [SPEED]  # the stream carries airspeed; it is not drawn
 
     # streaming stored the board: an admin says it has a pitot, from the live page
-    expect(toggle).to_be_enabled()
+    expect(toggle).to_be_enabled(timeout=WAIT_MS)
     toggle.check()
     page.wait_for_function("() => window.mrec.live.charts.speed.series.length === 3")
     assert page.evaluate(SPEED_SERIES) == [SPEED, AIRSPEED]
-    expect(note).to_have_text("")
+    expect(note).to_have_text("", timeout=WAIT_MS)
     assert client.get(f"/api/boards/{BOARD_SERIAL}").json()["measures_airspeed"] is True
     # the new chart draws the live buffer's airspeed column: the samples already received and the new ones
     assert page.evaluate("() => window.mrec.live.charts.speed.data[2] === window.mrec.live.buffer.cols.airspeed_mps")
@@ -82,13 +83,15 @@ def test_live_page_shows_airspeed_only_for_a_board_with_a_pitot(page, server, cl
     # the fleet list's board row shows the setting; unticking it there takes the curve away
     page.goto(f"{server.url}/#/")
     row_toggle = page.locator(f'#boards-table input[data-pitot="{BOARD_SERIAL}"]')
-    expect(row_toggle).to_be_checked()
+    expect(row_toggle).to_be_checked(timeout=WAIT_MS)
     row_toggle.uncheck()
-    expect(row_toggle).to_be_enabled()
+    expect(row_toggle).to_be_enabled(timeout=WAIT_MS)
     assert client.get(f"/api/boards/{BOARD_SERIAL}").json()["measures_airspeed"] is False
-    expect(page).to_have_url(f"{server.url}/#/")  # the switch is not a click on the row (its filter)
+    expect(page).to_have_url(f"{server.url}/#/", timeout=WAIT_MS)  # the switch is not a click on the row (its filter)
 
     page.goto(f"{server.url}/#/live")
-    expect(page.get_by_test_id("unmeasured-note")).to_have_text(f"{AIRSPEED}: not measured on this board (no pitot)")
+    expect(page.get_by_test_id("unmeasured-note")).to_have_text(
+        f"{AIRSPEED}: not measured on this board (no pitot)", timeout=WAIT_MS
+    )
     assert page.evaluate(SPEED_SERIES) == [SPEED]
     assert page.errors == []
