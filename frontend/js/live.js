@@ -316,6 +316,7 @@ export function mount(el) {
 
   // ---------------- status
   function showError(text) {
+    if (disposed) return; // an answer that came after the page was left: another view owns `el` now
     $("live-error").textContent = text || "";
     $("live-error").hidden = !text;
   }
@@ -359,6 +360,7 @@ export function mount(el) {
   }
 
   function renderStatus() {
+    if (disposed) return;
     const s = current();
     const connected = Boolean(s) && s.state === "connected";
     const flashRunning = Boolean(s?.flash) && s.flash.state === "running";
