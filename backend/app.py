@@ -29,6 +29,7 @@ from backend.api import (
     accounts,
     boards,
     bursts,
+    calibration_wizard,
     calibrations,
     dumps,
     events,
@@ -65,6 +66,7 @@ ROUTERS = [
     jobs,
     viewer,
     live,
+    calibration_wizard,
 ]
 
 

@@ -28,6 +28,7 @@ ACTIONS: dict[str, str] = {
     "board.edit": "rename a board, change its notes or its event profile",
     "board.calibrate": "install a new calibration version (and reprocess the board's dumps)",
     "board.download_flash": "download a connected board's flash into the store",
+    "board.calibration_wizard": "run, follow and cancel the guided calibration of a connected board",
     "dump.upload": "store a flash dump (upload, `mrec ingest`, a flash download)",
     "dump.read": "list dumps, read one, its jobs and its raw bytes; list rejected uploads",
     "dump.reprocess": "queue a dump's fusion again",
@@ -60,7 +61,7 @@ ROLE_ACTIONS: dict[str, frozenset[str]] = {
     ),
     "operator": frozenset(
         {"dump.upload", "dump.reprocess", "live.control", "board.download_flash", "recording.record"}
-        | {"board.calibrate", "share.create", "event.review"}
+        | {"board.calibrate", "board.calibration_wizard", "share.create", "event.review"}
     ),
     "admin": frozenset({"board.edit", "dump.delete", "fleet.manage", "token.manage", "share.manage", "audit.read"}),
 }

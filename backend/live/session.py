@@ -177,6 +177,10 @@ class LiveSession:
         self._last_status = 0.0
         self._rate_window: collections.deque = collections.deque(maxlen=256)
         self._worker = threading.Thread(target=self._run, name=f"live-{session_id}", daemon=True)
+        # Callables given each sensor record kept by the stream (and each link status event),
+        # from the worker thread in arrival order: the calibration wizard listens here.
+        self.taps: list[Callable[[Any], None]] = []
+        self.wizard: Any = None  # the calibration wizard run on this board, if one was started
 
     # ----- lifecycle -------------------------------------------------------------------
 
@@ -335,12 +339,14 @@ class LiveSession:
                 self._rate_window.append(ev.rx_s)
                 rx_ms = (time.time() - (time.monotonic() - ev.rx_s)) * 1000.0
                 self.stream.on_sensor(ev.record, rx_ms)
+                self._tap(ev)
         elif isinstance(ev, GpsEvent):
             rec = ev.record
             fix = int(rec["fix"])
             self.gps = {"fix": fix, "fix_name": GPS_FIX_NAMES.get(fix, str(fix)), "sats": int(rec["sats"])}
             if self.stream is not None:
                 self.stream.on_gps(rec)
+                self._tap(ev)
         elif isinstance(ev, GapEvent):
             if ev.reason == "board_restart" and self.stream is not None:
                 # the board's counter started again: a new recording, since ticks no longer order it
@@ -361,7 +367,15 @@ class LiveSession:
                 if ev.identity is not None:
                     self.board = _identity_dict(ev.identity)
             self.error = None if ev.state == LinkState.CONNECTED else self.error
+            self._tap(ev)
             self.push_status(force=True)
+
+    def _tap(self, ev: Any) -> None:
+        for tap in list(self.taps):
+            try:
+                tap(ev)
+            except Exception:  # a listener's failure never stops the stream
+                log.exception("%s: a live tap failed on %s", self.port, type(ev).__name__)
 
     # ----- status ---------------------------------------------------------------------
 

@@ -120,6 +120,19 @@ def compare(app: App, actor: Actor, serial: int, version_a: int, version_b: int)
     (the part's unit), and the fit figures of both."""
     app.permissions.require(actor, "board.read", Resource("board", serial))
     a, b = _doc(_row(app, serial, version_a)), _doc(_row(app, serial, version_b))
+    return {
+        "board_serial": serial,
+        "a": version_a,
+        "b": version_b,
+        "parts": part_changes(a, b),
+        "fit_a": fit_figures(a),
+        "fit_b": fit_figures(b),
+    }
+
+
+def part_changes(a: dict, b: dict) -> dict:
+    """Per part, how J and E changed from calibration document a to b (a part a document
+    lacks counts as the datasheet's: J = I, E = 0)."""
     parts = {}
     for p, unit in (("acc", "m/s^2"), ("gyro", "rad/s"), ("mag", "uT")):
         pa, pb = a.get(p) or {}, b.get(p) or {}
@@ -132,11 +145,4 @@ def compare(app: App, actor: Actor, serial: int, version_a: int, version_b: int)
             "E_change": (eb - ea).tolist(),
             "E_unit": unit,
         }
-    return {
-        "board_serial": serial,
-        "a": version_a,
-        "b": version_b,
-        "parts": parts,
-        "fit_a": fit_figures(a),
-        "fit_b": fit_figures(b),
-    }
+    return parts

@@ -17,6 +17,7 @@ import createClient from "../vendor/openapi-fetch/index.js";
  * @typedef {import("./contract.js").Series} Series
  * @typedef {import("./contract.js").UploadResult} UploadResult
  * @typedef {import("./contract.js").ErrorResponse} ErrorResponse
+ * @typedef {import("../types/openapi").components["schemas"]["WizardState"]} WizardState
  * @typedef {import("./contract.js").ViewerSession} ViewerSession
  * @typedef {import("./contract.js").PortInfo} PortInfo
  * @typedef {import("./contract.js").BurstInfo} BurstInfo
@@ -282,6 +283,17 @@ export const api = {
     /** @param {string} id @returns {Promise<LiveStatus>} */
     downloadFlash: async (id) =>
       /** @type {LiveStatus} */ (await ok(client.POST("/api/live/sessions/{session_id}/flash", { params: { path: { session_id: id } } }))),
+    /** The calibration wizard of a connected board (backend/api/calibration_wizard.py). */
+    wizard: {
+      /** @param {string} id @returns {Promise<WizardState>} */
+      start: async (id) => /** @type {WizardState} */ (await ok(client.POST("/api/live/sessions/{session_id}/calibration", { params: { path: { session_id: id } } }))),
+      /** @param {string} id @returns {Promise<WizardState>} */
+      state: async (id) => /** @type {WizardState} */ (await ok(client.GET("/api/live/sessions/{session_id}/calibration", { params: { path: { session_id: id } } }))),
+      /** @param {string} id @returns {Promise<WizardState>} */
+      cancel: async (id) => /** @type {WizardState} */ (await ok(client.DELETE("/api/live/sessions/{session_id}/calibration", { params: { path: { session_id: id } } }))),
+      /** @param {string} id @returns {Promise<WizardState>} */
+      accept: async (id) => /** @type {WizardState} */ (await ok(client.POST("/api/live/sessions/{session_id}/calibration/accept", { params: { path: { session_id: id } } }))),
+    },
   },
 };
 

@@ -7,6 +7,7 @@ import { TimeGroup, panelChart, traceChart, gridSizes, chartPanel, panelsHtml } 
 import { PANELS, TRACE } from "./fields.js";
 import { esc, duration, num, plural } from "./format.js";
 import { Viewer3D } from "./viewer3d.js";
+import { mountWizard } from "./calibration_wizard.js";
 import { store } from "./store.js";
 
 /**
@@ -38,6 +39,7 @@ const TEMPLATE = `
       <button id="stop-btn" type="button" disabled data-testid="stop">Stop</button>
       <span class="sep"></span>
       <button id="flash-btn" type="button" disabled data-testid="download-flash" title="Read the whole flash chip and store it as a dump">Download flash</button>
+      <button id="calibrate-btn" type="button" disabled data-testid="calibrate" title="A guided calibration: six faces, three turns, a tumble">Calibrate</button>
       <a id="recording-link" hidden data-testid="recording-link"></a>
     </div>
     <div id="flash-progress" class="flash-progress" hidden>
@@ -47,6 +49,8 @@ const TEMPLATE = `
     </div>
     <p id="live-error" class="bad live-error" role="alert" hidden></p>
   </section>
+
+  <section id="calibration-wizard" class="panel calibration-wizard" aria-label="calibration wizard" data-testid="calibration-wizard" hidden></section>
 
   <section id="board-status" class="board-status" aria-label="board status" data-testid="board-status" aria-live="polite">
     <span class="status-item"><span id="st-dot" class="dot dot-off"></span><b id="st-state" data-testid="state">not connected</b></span>
@@ -275,6 +279,7 @@ export function mount(el) {
     $("start-btn").disabled = !connected || s.streaming || flashRunning;
     $("stop-btn").disabled = !connected || !s.streaming;
     $("flash-btn").disabled = !connected || flashRunning;
+    $("calibrate-btn").disabled = !connected || flashRunning;
     $("st-dot").className = "dot " + (!s ? "dot-off" : s.state === "connected" ? "dot-on" : s.state === "unplugged" ? "dot-warn" : "dot-off");
     $("st-state").textContent = !s ? "not connected" : s.state === "unplugged" ? "unplugged — waiting for the board" : s.state;
     $("st-board").textContent = s?.board?.serial != null ? `${s.board.serial}${s.board.firmware ? " fw " + s.board.firmware : ""}` : "–";
@@ -419,6 +424,8 @@ export function mount(el) {
   }));
   $("stop-btn").addEventListener("click", () => guarded(async () => updateSession(await api.live.stop(currentId))));
   $("flash-btn").addEventListener("click", () => guarded(async () => updateSession(await api.live.downloadFlash(currentId))));
+  const wizard = mountWizard($("calibration-wizard"), () => currentId, showError);
+  $("calibrate-btn").addEventListener("click", () => wizard.start());
 
   let resizeTimer = null;
   function onResize() {
@@ -449,6 +456,7 @@ export function mount(el) {
     update() {},
     dispose() {
       disposed = true;
+      wizard.dispose();
       socket.close();
       window.removeEventListener("resize", onResize);
       viewer.dispose();

@@ -1151,6 +1151,42 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/live/sessions/{session_id}/calibration": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        /** State */
+        get: operations["state_api_live_sessions__session_id__calibration_get"];
+        put?: never;
+        /** Start */
+        post: operations["start_api_live_sessions__session_id__calibration_post"];
+        /** Cancel */
+        delete: operations["cancel_api_live_sessions__session_id__calibration_delete"];
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
+    "/api/live/sessions/{session_id}/calibration/accept": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        /** Accept */
+        post: operations["accept_api_live_sessions__session_id__calibration_accept_post"];
+        delete?: never;
+        options?: never;
+        head?: never;
+        patch?: never;
+        trace?: never;
+    };
 }
 export type webhooks = Record<string, never>;
 export interface components {
@@ -1843,6 +1879,48 @@ export interface components {
             /** Sats */
             sats: number;
         };
+        /** GuideState */
+        GuideState: {
+            /** @description the step asked for now; null when all parts are in */
+            step?: components["schemas"]["WizardStep"] | null;
+            /** Step Index */
+            step_index?: number | null;
+            /** Steps */
+            steps: components["schemas"]["WizardStep"][];
+            /** Complete */
+            complete: boolean;
+            /**
+             * Message
+             * @description what the board does wrong now, in words
+             */
+            message?: string | null;
+            /**
+             * Problem
+             * @description moving | wrong_face | tilted | wrong_axis | not_whole_turn | coverage
+             */
+            problem?: string | null;
+            /** Still */
+            still: boolean;
+            /**
+             * Up
+             * @description measured up direction in body axes (unit vector)
+             */
+            up?: number[] | null;
+            /** Face Now */
+            face_now?: string | null;
+            /** Tilt Deg */
+            tilt_deg?: number | null;
+            /** Hold S */
+            hold_s: number;
+            /** Hold Needed S */
+            hold_needed_s: number;
+            /**
+             * Turn Phase
+             * @description rest | ready | turning, during the turns
+             */
+            turn_phase?: string | null;
+            coverage: components["schemas"]["SphereCoverage"];
+        };
         /** Health */
         Health: {
             /**
@@ -2509,6 +2587,29 @@ export interface components {
             /** Password */
             password: string;
         };
+        /** SphereCoverage */
+        SphereCoverage: {
+            /**
+             * Bins
+             * @description unit directions the field sphere is counted on (body axes)
+             */
+            bins: number[][];
+            /**
+             * Counts
+             * @description magnetometer samples nearest each direction
+             */
+            counts: number[];
+            /**
+             * Fraction
+             * @description share of directions reached
+             */
+            fraction: number;
+            /**
+             * Needed
+             * @description share the tumble must reach
+             */
+            needed: number;
+        };
         /** StatusOut */
         StatusOut: {
             /**
@@ -2752,6 +2853,112 @@ export interface components {
             client_path: string;
             /** Ws Path */
             ws_path: string;
+        };
+        /** WizardInstalled */
+        WizardInstalled: {
+            /** Version */
+            version: number;
+            /** Calibration Id */
+            calibration_id: number;
+            /** Job Ids */
+            job_ids: number[];
+        };
+        /** WizardState */
+        WizardState: {
+            /** Session Id */
+            session_id: string;
+            /** Board Serial */
+            board_serial: number;
+            /**
+             * State
+             * @description running | fitting | ready | installed | cancelled | failed
+             */
+            state: string;
+            /**
+             * Reason
+             * @description why it failed or was cancelled
+             */
+            reason?: string | null;
+            /**
+             * Failure
+             * @description unplugged | gap | fit_failed
+             */
+            failure?: string | null;
+            /** Rate Hz */
+            rate_hz: number;
+            /** Samples */
+            samples: number;
+            /** Elapsed S */
+            elapsed_s: number;
+            /**
+             * Recording Id
+             * @description the live recording of the session
+             */
+            recording_id?: number | null;
+            /** Previous Version */
+            previous_version?: number | null;
+            guide: components["schemas"]["GuideState"];
+            verdict?: components["schemas"]["WizardVerdict"] | null;
+            installed?: components["schemas"]["WizardInstalled"] | null;
+        };
+        /** WizardStep */
+        WizardStep: {
+            /**
+             * Kind
+             * @description face | turn | tumble
+             */
+            kind: string;
+            /**
+             * Target
+             * @description the face (x_up: +X points up), the turn's axis (x, y, z), or mag
+             */
+            target: string;
+            /** Done */
+            done: boolean;
+            /**
+             * Window
+             * @description the session's samples [start, stop) recorded for it
+             */
+            window?: number[] | null;
+            /** Tilt Deg */
+            tilt_deg?: number | null;
+            /** Duration S */
+            duration_s?: number | null;
+            /** Integral Deg */
+            integral_deg?: number[] | null;
+            /** Turns */
+            turns?: number | null;
+            /** Coverage */
+            coverage?: number | null;
+            /** Samples */
+            samples?: number | null;
+        };
+        /** WizardVerdict */
+        WizardVerdict: {
+            /** Ok */
+            ok: boolean;
+            /** Verdict */
+            verdict: string;
+            /** Problems */
+            problems: {
+                [key: string]: unknown;
+            }[];
+            /**
+             * Parts
+             * @description acc, gyro, mag: verdict, residuals, J and E
+             */
+            parts: {
+                [key: string]: {
+                    [key: string]: unknown;
+                };
+            };
+            /**
+             * Against
+             * @description the previous version and per part how J and E changed
+             */
+            against: {
+                [key: string]: unknown;
+            };
         };
         /** WorkerInfo */
         WorkerInfo: {
@@ -8348,6 +8555,310 @@ export interface operations {
             };
             /** @description Bad Gateway */
             502: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    state_api_live_sessions__session_id__calibration_get: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                session_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["WizardState"];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unauthorized */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Conflict */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    start_api_live_sessions__session_id__calibration_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                session_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            201: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["WizardState"];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unauthorized */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Conflict */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    cancel_api_live_sessions__session_id__calibration_delete: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                session_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["WizardState"];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unauthorized */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Conflict */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    accept_api_live_sessions__session_id__calibration_accept_post: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                session_id: string;
+            };
+            cookie?: never;
+        };
+        requestBody?: never;
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["WizardState"];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unauthorized */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Conflict */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
                 headers: {
                     [name: string]: unknown;
                 };
