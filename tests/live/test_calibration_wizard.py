@@ -88,7 +88,7 @@ def test_a_whole_session_fits_the_true_j_and_installs_it(client, board, worker):
             client.get(f"/api/jobs/{installed['job_ids'][0]}").json()
         ),
         "the reprocess",
-        timeout=240,
+        timeout=900,  # a guard only: the worker compiles its filter first on a loaded machine
     )
     assert job["state"] == "done"
     assert client.post(f"/api/live/sessions/{sid}/calibration/accept").status_code == 409
@@ -99,8 +99,11 @@ def test_wrong_face_moving_and_tilted_each_say_so(client, board):
     state = _state(client, sid)
     wait_until(lambda: state()["guide"]["step"]["target"] == "z_down", "the first face ticked off")
     board.board.pose("+x")  # asked for -z up: +x is up
-    s = wait_until(lambda: (lambda st: st if st["guide"]["problem"] == "wrong_face" else None)(state()), "wrong face")
-    assert "wrong face: +X is up" in s["guide"]["message"] and "-Z points up" in s["guide"]["message"]
+    s = wait_until(
+        lambda: (lambda st: st if "+X is up" in (st["guide"]["message"] or "") else None)(state()), "wrong face"
+    )
+    assert s["guide"]["problem"] == "wrong_face"
+    assert s["guide"]["message"] == "wrong face: +X is up; turn the board so that -Z points up"
     board.board.pose("-z", tilt_deg=15.0)
     s = wait_until(lambda: (lambda st: st if st["guide"]["problem"] == "tilted" else None)(state()), "tilted")
     assert "tilted 1" in s["guide"]["message"]
