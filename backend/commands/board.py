@@ -38,6 +38,12 @@ def register(app: typer.Typer) -> None:
             False, "--list", help="List serial ports: the system's, configured and simulated ones."
         ),
         as_json: bool = typer.Option(False, "--json", help="Machine-readable output for --port and --list."),
+        posed: bool = typer.Option(
+            False,
+            "--posed",
+            help="With --pty: a bench board posed and turned by commands on stdin "
+            "(pose +x [TILT_DEG], turn z [RATE_DPS] [TURNS], shake [S], tumble [S]).",
+        ),
     ) -> None:
         """A board on a serial port. With --pty the first line printed is the port path to open.
         Exit 3 for an unknown scenario or an image that is not whole pages, 4 for a missing
@@ -55,6 +61,11 @@ def register(app: typer.Typer) -> None:
             if image is not None:
                 source = _image_board(image, board_serial, fail, EXIT_BAD_INPUT, EXIT_NOT_FOUND)
                 scenario = f"image {image.name}"
+            elif posed:
+                from simulator.bench import BenchBoard
+
+                source = BenchBoard(board_serial, seed=seed)
+                scenario = "bench board, posed from stdin"
             _serve(scenario, seed, board_serial, link, baud, fail, EXIT_BAD_INPUT, EXIT_IO, source)
 
 
@@ -161,6 +172,8 @@ def _serve(scenario, seed, board_serial, link, baud, fail, exit_bad_input, exit_
                     typer.echo(f"simulated board {ident.board_serial}: {note}", err=True)
 
             threading.Thread(target=announce_flash, daemon=True).start()
+            if hasattr(board.board, "pose"):
+                threading.Thread(target=_read_poses, args=(board.board,), daemon=True).start()
             while not stop.wait(0.5):
                 pass
         finally:
@@ -169,3 +182,29 @@ def _serve(scenario, seed, board_serial, link, baud, fail, exit_bad_input, exit_
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def _read_poses(bench) -> None:
+    """Commands for a bench board, one a line on stdin; each answered on stderr."""
+    moves = {
+        "pose": lambda a: bench.pose(a[0] if a else "+z", tilt_deg=float(a[1]) if len(a) > 1 else 0.0),
+        "turn": lambda a: bench.turn(
+            a[0] if a else "z", rate_dps=float(a[1]) if len(a) > 1 else 90.0, turns=float(a[2]) if len(a) > 2 else 1.0
+        ),
+        "shake": lambda a: bench.shake(float(a[0]) if a else 3.0),
+        "tumble": lambda a: bench.tumble(float(a[0]) if a else 30.0),
+    }
+    for line in sys.stdin:
+        words = line.split()
+        if not words:
+            continue
+        move = moves.get(words[0].lower())
+        if move is None:
+            typer.echo(f"unknown command {words[0]!r}: pose, turn, shake or tumble", err=True)
+            continue
+        try:
+            until = move(words[1:])
+        except ValueError as exc:
+            typer.echo(f"{line.strip()}: {exc}", err=True)
+            continue
+        typer.echo(f"{line.strip()}: queued, done at stream time {until:.1f} s", err=True)

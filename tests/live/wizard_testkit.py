@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from live_testkit import WAIT_S, wait_until
+from live_testkit import wait_until
 
 from simulator.bench import BenchBoard
 from simulator.pty_board import PtyBoard
@@ -13,6 +13,7 @@ from simulator.pty_board import PtyBoard
 WIZARD_SERIAL = 4343
 TURN_RATE_DPS = 120.0
 TUMBLE_S = 30.0
+STEP_GUARD_S = 600.0  # a guard against a hang only: a fresh clone compiles the live filter at the first record
 
 
 def bench_pty_board(link_path, serial: int = WIZARD_SERIAL, seed: int = 5) -> PtyBoard:
@@ -32,7 +33,9 @@ def do_what_is_asked(pty: PtyBoard, state: Callable[[], dict], *, until: str = "
     bench = pty.board
     done_steps = -1
     while True:
-        s = wait_until(lambda: (lambda st: st if _moved_on(st, done_steps) else None)(state()), "the next step")
+        s = wait_until(
+            lambda: (lambda st: st if _moved_on(st, done_steps) else None)(state()), "the next step", STEP_GUARD_S
+        )
         if s["state"] != "running":
             return s
         step = s["guide"]["step"]
@@ -45,7 +48,7 @@ def do_what_is_asked(pty: PtyBoard, state: Callable[[], dict], *, until: str = "
             bench.turn(step["target"], rate_dps=TURN_RATE_DPS)
         else:
             bench.tumble(TUMBLE_S)
-        assert bench.wait_motion(timeout=WAIT_S * 2), "the bench board did not finish its motion"
+        assert bench.wait_motion(timeout=STEP_GUARD_S), "the bench board did not finish its motion"
 
 
 def _moved_on(s: dict, done_steps: int) -> bool:

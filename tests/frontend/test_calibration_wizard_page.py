@@ -1,0 +1,79 @@
+"""The calibration wizard in Chromium (issue 12.3): the live page of a bench board on a real pty,
+"Calibrate", and the test turns the board through the six faces, the three turns and a tumble
+as the page asks; the page shows each face to set down, what the board does wrong and the
+field sphere's coverage, then the verdict; "Accept" installs a calibration whose J is within
+2e-3 of the board's true J and reprocesses the board's dump. No request leaves 127.0.0.1."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from frontend_testkit import upload, wait_job
+from playwright.sync_api import expect
+from wizard_testkit import WIZARD_SERIAL, bench_pty_board, do_what_is_asked
+
+from backend.settings import load_settings
+
+pytestmark = pytest.mark.browser
+GUARD_MS = 600_000  # a guard against a hang only (the fit and the first live record on a loaded machine)
+
+
+@pytest.fixture
+def board(tmp_path):
+    b = bench_pty_board(tmp_path / "ttyMRECBENCH")
+    yield b
+    b.stop()
+
+
+@pytest.fixture
+def settings(data_dir, board):
+    return load_settings(data_dir, serial_ports=(board.port_path,), lease_s=5.0)
+
+
+def test_the_wizard_calibrates_the_live_board(server, worker, make_page, board):
+    with server.client() as c:
+        body = upload(c, board.flash_image(timeout=120), "bench.bin")
+        assert wait_job(c, body["job"]["id"], worker)["state"] == "done"
+        rp = make_page()
+        page = rp.page
+        page.set_default_timeout(GUARD_MS)
+        page.goto(f"{server.url}/#/live")
+        page.wait_for_function(
+            "p => [...document.querySelectorAll('#port-select option')].some(o => o.value === p)", arg=board.port_path
+        )
+        page.select_option("#port-select", board.port_path)
+        page.click("#connect-btn")
+        expect(page.locator("#st-state")).to_have_text("connected")
+        page.click("[data-testid=calibrate]")
+        wizard = page.locator("[data-testid=calibration-wizard]")
+        expect(wizard).to_be_visible()
+        expect(page.locator("[data-testid=wizard-instruction]")).to_contain_text("−Z face (+Z pointing up)")
+        expect(page.locator('[data-face="z_up"]')).to_have_class("face target now")
+        sid = c.get("/api/live/sessions").json()[0]["id"]
+        state = lambda: c.get(f"/api/live/sessions/{sid}/calibration").json()  # noqa: E731
+
+        # the first face ticks off by itself (the board lies on +Z); the next finds it on the wrong face
+        expect(page.locator("[data-testid=wizard-message]")).to_contain_text("wrong face: +Z is up")
+        expect(page.locator('[data-face="z_down"]')).to_have_class("face target")
+        expect(page.locator("[data-testid=wizard-steps] li.done")).to_have_count(1)
+
+        s = do_what_is_asked(board, state)
+        expect(page.locator("[data-testid=wizard-coverage]")).to_contain_text("% of the field sphere")
+        expect(page.locator("[data-testid=wizard-accept]")).to_be_visible()
+        assert s["state"] in ("fitting", "ready")
+        expect(page.locator("[data-testid=wizard-steps] li.done")).to_have_count(10)
+        verdict = page.locator("[data-testid=wizard-verdict]")
+        expect(verdict).to_contain_text("the datasheet's nominal values")
+        expect(verdict.locator('tr[data-part="acc"]')).to_contain_text("good")
+        assert c.get(f"/api/boards/{WIZARD_SERIAL}").json()["calibration_version"] is None
+
+        page.click("[data-testid=wizard-accept]")
+        expect(page.locator("[data-testid=wizard-result]")).to_contain_text("Installed as version 1; 1 dump(s) queued")
+        cal = c.get(f"/api/boards/{WIZARD_SERIAL}/calibration").json()["calibration"]
+        assert np.abs(np.array(cal["acc"]["J"]) - board.board.true_errors.acc_J).max() < 2e-3
+        job_id = state()["installed"]["job_ids"][0]
+        assert wait_job(c, job_id, worker)["state"] == "done"
+        assert c.get(f"/api/jobs/{job_id}").json()["reason"] == "calibration"
+        page.click("[data-testid=wizard-result] a")
+        expect(page.locator("[data-testid=calibration-status]")).to_have_text("calibrated")
+        assert rp.outside_requests() == [] and rp.errors == []
