@@ -141,8 +141,8 @@ export function mountWizard(host, sessionId, showError) {
     const target = step?.kind === "face" ? step.target : null;
     $("wz-faces").innerHTML = FACES.map((f) => {
       const done = w.guide.steps.find((s) => s.kind === "face" && s.target === f)?.done;
-      const cls = [f === target ? "target" : "", f === w.guide.face_now ? "now" : "", done ? "done" : ""].join(" ");
-      return `<span class="face ${cls}" data-face="${f}" title="${upLabel(f)} up">${downLabel(f)}<small>down</small></span>`;
+      const cls = ["face", f === target ? "target" : "", f === w.guide.face_now ? "now" : "", done ? "done" : ""].filter(Boolean).join(" ");
+      return `<span class="${cls}" data-face="${f}" title="${upLabel(f)} up">${downLabel(f)}<small>down</small></span>`;
     }).join("");
     const now = w.guide.face_now;
     $("wz-orientation-text").textContent = now

@@ -22,7 +22,7 @@ TURN_AXES = "xyz"
 HOLD_S = 3.0  # a face is recorded once it has been still and level this long
 STILL_WINDOW_S = 1.0  # the window stillness and the face are judged on
 REST_S = 2.5  # still this long before and after a turn (find_session's still periods are >= 2 s)
-MAX_TILT_DEG = 8.0  # a face further from level than this is "tilted too far"
+MAX_TILT_DEG = 5.0  # nominal readings: the parts' own misalignment (~1 deg) stays under it; the fit checks the rest
 WRONG_FACE_DEG = 45.0  # further than this from the asked axis: another face is down
 ACC_SPREAD_MPS2 = 0.08  # windowed spread above this: moving (the ADIS16209's noise is ~0.02)
 GYRO_SPREAD_RPS = np.deg2rad(1.0)

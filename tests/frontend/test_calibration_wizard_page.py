@@ -32,8 +32,7 @@ def settings(data_dir, board):
 
 def test_the_wizard_calibrates_the_live_board(server, worker, make_page, board):
     with server.client() as c:
-        body = upload(c, board.flash_image(timeout=120), "bench.bin")
-        assert wait_job(c, body["job"]["id"], worker)["state"] == "done"
+        body = upload(c, board.flash_image(timeout=120), "bench.bin")  # fused meanwhile
         rp = make_page()
         page = rp.page
         page.set_default_timeout(GUARD_MS)
@@ -48,13 +47,13 @@ def test_the_wizard_calibrates_the_live_board(server, worker, make_page, board):
         wizard = page.locator("[data-testid=calibration-wizard]")
         expect(wizard).to_be_visible()
         expect(page.locator("[data-testid=wizard-instruction]")).to_contain_text("−Z face (+Z pointing up)")
-        expect(page.locator('[data-face="z_up"]')).to_have_class("face target now")
         sid = c.get("/api/live/sessions").json()[0]["id"]
         state = lambda: c.get(f"/api/live/sessions/{sid}/calibration").json()  # noqa: E731
 
         # the first face ticks off by itself (the board lies on +Z); the next finds it on the wrong face
         expect(page.locator("[data-testid=wizard-message]")).to_contain_text("wrong face: +Z is up")
         expect(page.locator('[data-face="z_down"]')).to_have_class("face target")
+        expect(page.locator('[data-face="z_up"]')).to_have_class("face now done")
         expect(page.locator("[data-testid=wizard-steps] li.done")).to_have_count(1)
 
         s = do_what_is_asked(board, state)
@@ -67,6 +66,7 @@ def test_the_wizard_calibrates_the_live_board(server, worker, make_page, board):
         expect(verdict.locator('tr[data-part="acc"]')).to_contain_text("good")
         assert c.get(f"/api/boards/{WIZARD_SERIAL}").json()["calibration_version"] is None
 
+        assert wait_job(c, body["job"]["id"], worker)["state"] == "done"  # else the reprocess joins its queued job
         page.click("[data-testid=wizard-accept]")
         expect(page.locator("[data-testid=wizard-result]")).to_contain_text("Installed as version 1; 1 dump(s) queued")
         cal = c.get(f"/api/boards/{WIZARD_SERIAL}/calibration").json()["calibration"]

@@ -46,9 +46,12 @@ def do_what_is_asked(pty: PtyBoard, state: Callable[[], dict], *, until: str = "
             bench.pose(_face_arg(step["target"]))
         elif step["kind"] == "turn":
             bench.turn(step["target"], rate_dps=TURN_RATE_DPS)
-        else:
+        else:  # again while the wizard asks for more directions, as a person would
             bench.tumble(TUMBLE_S)
+            done_steps -= 1
         assert bench.wait_motion(timeout=STEP_GUARD_S), "the bench board did not finish its motion"
+        if step["kind"] == "tumble":  # set down: the wizard ticks the tumble off or asks for more
+            wait_until(lambda: (lambda st: st["state"] != "running" or st["guide"]["still"])(state()), "still")
 
 
 def _moved_on(s: dict, done_steps: int) -> bool:
