@@ -42,38 +42,42 @@ def test_the_wizard_calibrates_the_live_board(server, worker, make_page, board):
         )
         page.select_option("#port-select", board.port_path)
         page.click("#connect-btn")
-        expect(page.locator("#st-state")).to_have_text("connected")
+        expect(page.locator("#st-state")).to_have_text("connected", timeout=GUARD_MS)
         page.click("[data-testid=calibrate]")
         wizard = page.locator("[data-testid=calibration-wizard]")
-        expect(wizard).to_be_visible()
-        expect(page.locator("[data-testid=wizard-instruction]")).to_contain_text("−Z face (+Z pointing up)")
+        expect(wizard).to_be_visible(timeout=GUARD_MS)
+        expect(page.locator("[data-testid=wizard-instruction]")).to_contain_text(
+            "−Z face (+Z pointing up)", timeout=GUARD_MS
+        )
         sid = c.get("/api/live/sessions").json()[0]["id"]
         state = lambda: c.get(f"/api/live/sessions/{sid}/calibration").json()  # noqa: E731
 
         # the first face ticks off by itself (the board lies on +Z); the next finds it on the wrong face
-        expect(page.locator("[data-testid=wizard-message]")).to_contain_text("wrong face: +Z is up")
-        expect(page.locator('[data-face="z_down"]')).to_have_class("face target")
-        expect(page.locator('[data-face="z_up"]')).to_have_class("face now done")
-        expect(page.locator("[data-testid=wizard-steps] li.done")).to_have_count(1)
+        expect(page.locator("[data-testid=wizard-message]")).to_contain_text("wrong face: +Z is up", timeout=GUARD_MS)
+        expect(page.locator('[data-face="z_down"]')).to_have_class("face target", timeout=GUARD_MS)
+        expect(page.locator('[data-face="z_up"]')).to_have_class("face now done", timeout=GUARD_MS)
+        expect(page.locator("[data-testid=wizard-steps] li.done")).to_have_count(1, timeout=GUARD_MS)
 
         s = do_what_is_asked(board, state)
-        expect(page.locator("[data-testid=wizard-coverage]")).to_contain_text("% of the field sphere")
-        expect(page.locator("[data-testid=wizard-accept]")).to_be_visible()
+        expect(page.locator("[data-testid=wizard-coverage]")).to_contain_text("% of the field sphere", timeout=GUARD_MS)
+        expect(page.locator("[data-testid=wizard-accept]")).to_be_visible(timeout=GUARD_MS)
         assert s["state"] in ("fitting", "ready")
-        expect(page.locator("[data-testid=wizard-steps] li.done")).to_have_count(10)
+        expect(page.locator("[data-testid=wizard-steps] li.done")).to_have_count(10, timeout=GUARD_MS)
         verdict = page.locator("[data-testid=wizard-verdict]")
-        expect(verdict).to_contain_text("the datasheet's nominal values")
-        expect(verdict.locator('tr[data-part="acc"]')).to_contain_text("good")
+        expect(verdict).to_contain_text("the datasheet's nominal values", timeout=GUARD_MS)
+        expect(verdict.locator('tr[data-part="acc"]')).to_contain_text("good", timeout=GUARD_MS)
         assert c.get(f"/api/boards/{WIZARD_SERIAL}").json()["calibration_version"] is None
 
         assert wait_job(c, body["job"]["id"], worker)["state"] == "done"  # else the reprocess joins its queued job
         page.click("[data-testid=wizard-accept]")
-        expect(page.locator("[data-testid=wizard-result]")).to_contain_text("Installed as version 1; 1 dump(s) queued")
+        expect(page.locator("[data-testid=wizard-result]")).to_contain_text(
+            "Installed as version 1; 1 dump(s) queued", timeout=GUARD_MS
+        )
         cal = c.get(f"/api/boards/{WIZARD_SERIAL}/calibration").json()["calibration"]
         assert np.abs(np.array(cal["acc"]["J"]) - board.board.true_errors.acc_J).max() < 2e-3
         job_id = state()["installed"]["job_ids"][0]
         assert wait_job(c, job_id, worker)["state"] == "done"
         assert c.get(f"/api/jobs/{job_id}").json()["reason"] == "calibration"
         page.click("[data-testid=wizard-result] a")
-        expect(page.locator("[data-testid=calibration-status]")).to_have_text("calibrated")
+        expect(page.locator("[data-testid=calibration-status]")).to_have_text("calibrated", timeout=GUARD_MS)
         assert rp.outside_requests() == [] and rp.errors == []
