@@ -28,6 +28,7 @@ from backend.api import (
     accounts,
     boards,
     bursts,
+    calibration_wizard,
     calibrations,
     docs,
     dumps,
@@ -67,6 +68,7 @@ ROUTERS = [
     viewer,
     live,
     docs,
+    calibration_wizard,
 ]
 
 
