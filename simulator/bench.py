@@ -76,6 +76,15 @@ def face_attitude(face: str, heading_deg: float = 0.0, tilt_deg: float = 0.0, ti
     return tilt * yaw * base
 
 
+# The n-th tumble's pitch and roll are about the body axes turned by the n-th grip.
+TUMBLE_GRIPS = (
+    Rotation.identity(),
+    Rotation.from_euler("x", 90, degrees=True),
+    Rotation.from_euler("y", 90, degrees=True),
+    Rotation.from_euler("xy", [45, 45], degrees=True),
+)
+
+
 @dataclass
 class _Motion:
     """One queued motion: [t0, t0 + duration) on the stream's clock, from attitude `start`."""
@@ -108,6 +117,7 @@ class BenchBoard(SimulatedBoard):
         self._gps_rng = np.random.default_rng([self.seed & 0xFFFFFFFF, 92])
         self._gps_state: dict = {}
         self._base_utc_ms = _utc_ms(2026, 12, 13, 1, 0, 0, 250)
+        self._tumbles = 0  # each tumble is held another way, as a person's next one would be
 
     # ------------------------------------------------------------ commands
 
@@ -197,10 +207,14 @@ class BenchBoard(SimulatedBoard):
 
     def tumble(self, duration_s: float = 30.0) -> float:
         """Turn the board through (nearly) every orientation and back: two turns about the
-        vertical while it pitches by up to 80 deg and rolls by up to 170 deg."""
+        vertical while it pitches by up to 80 deg and rolls by up to 170 deg, about axes that
+        change from one tumble to the next (`TUMBLE_GRIPS`), so a second tumble fills what the
+        first missed."""
         d = float(duration_s)
         with self._cv:
             start = self._attitude
+            grip = TUMBLE_GRIPS[self._tumbles % len(TUMBLE_GRIPS)]
+            self._tumbles += 1
 
         def attitude(tau):
             tau = np.asarray(tau)
@@ -211,7 +225,7 @@ class BenchBoard(SimulatedBoard):
             z = Rotation.from_rotvec(np.stack([0 * tau, 0 * tau, yaw], axis=1))
             y = Rotation.from_rotvec(np.stack([0 * tau, pitch, 0 * tau], axis=1))
             x = Rotation.from_rotvec(np.stack([roll, 0 * tau, 0 * tau], axis=1))
-            return z * start * y * x
+            return z * start * grip * y * x * grip.inv()
 
         return self._append(_Motion("tumble", d, attitude))
 

@@ -73,15 +73,7 @@ class Bench:
     "serial, seed",
     [
         (4343, 5),
-        pytest.param(
-            77,
-            2,
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="known limit: the simulated tumble (the same motion each time) reaches 22 of the 26 "
-                "directions for this board's field, below the guide's 85 %",
-            ),
-        ),
+        (77, 2),
     ],
 )
 def test_a_guided_session_fits_the_true_j(serial, seed):
