@@ -28,6 +28,16 @@ TRACK_FIELDS = [
 ]
 
 
+UNCALIBRATED = "uncalibrated: nominal datasheet values (no calibration installed when fused)"
+
+
+def calibration_words(rec: dict) -> str:
+    """What a recording was fused with, as every export says it (issue 12: uncalibrated data is
+    marked as such on every page and export)."""
+    cid = rec.get("calibration_id")
+    return UNCALIBRATED if cid is None else f"calibration {cid}"
+
+
 def track(data: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """The samples (TRACK_FIELDS) with a known position (fixes and the positions fusion bridged between them)."""
     ok = np.isfinite(data["lat_deg"]) & np.isfinite(data["lon_deg"])
@@ -52,6 +62,9 @@ def geojson_document(rec: dict, data: dict[str, np.ndarray], points: int | None 
         "start_utc": ms_to_iso(rec["start_utc_ms"]),
         "end_utc": ms_to_iso(rec["end_utc_ms"]),
         "t_s": np.round(tr["t_s"], 3).tolist(),
+        "calibration_id": rec.get("calibration_id"),
+        "calibrated": rec.get("calibration_id") is not None,
+        "calibration": calibration_words(rec),
     }
     if len(coords) == 1:
         return {
@@ -145,7 +158,9 @@ def gpx_document(rec: dict, data: dict[str, np.ndarray]) -> str:
     gpx = gpxpy.gpx.GPX()
     gpx.creator = "mrec"
     gpx.nsmap["gpxtpx"] = TPX_NS
-    trk = gpxpy.gpx.GPXTrack(name=f"board {rec['board_serial']} recording {recording_id}")
+    trk = gpxpy.gpx.GPXTrack(
+        name=f"board {rec['board_serial']} recording {recording_id}", description=calibration_words(rec)
+    )
     seg = gpxpy.gpx.GPXTrackSegment()
     valid = np.isfinite(tr["gps_valid"])
     keep = (tr["gps_valid"] > 0.5) if valid.any() else np.ones(tr["t_s"].shape, bool)
@@ -208,9 +223,11 @@ def parquet_document(
                     "end_utc_ms",
                     "rate_hz",
                     "n_samples",
+                    "calibration_id",
                 )
             }
         ),
+        "mrec.calibration": calibration_words(rec),
         "mrec.units": json.dumps({c: units[c] for c in columns if c in units}),
     }
     table = pa.table(columns).replace_schema_metadata(meta)

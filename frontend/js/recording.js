@@ -125,6 +125,7 @@ export async function mount(el, { match, params }) {
           <span>duration <b>${esc(duration(rec.duration_s))}</b></span>
           <span><b>${esc(rec.n_samples)}</b> samples at <b>${num(rec.rate_hz, 0)} Hz</b></span>
           <span>trigger <b>${esc(rec.trigger)}</b></span>
+          ${rec.calibration_id != null ? `<span data-testid="calibration">calibration <b>${esc(rec.calibration_id)}</b></span>` : `<span class="badge warn" data-testid="calibration" title="fused with the datasheet's nominal scale factors; the quadrature errors (eqs. 1-3) are not compensated">uncalibrated (nominal datasheet values)</span>`}
           ${summary.distance_m != null ? `<span>distance <b>${summary.distance_m >= 1000 ? (summary.distance_m / 1000).toFixed(2) + " km" : summary.distance_m.toFixed(0) + " m"}</b></span>` : ""}
           ${damage.records_dropped ? `<span class="warn">${esc(plural(damage.records_dropped, "record"))} lost in damaged pages</span>` : ""}
         </div>${damageHtml(rec.damage_summary)}</div>

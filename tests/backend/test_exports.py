@@ -146,3 +146,41 @@ def test_the_data_model_recipe_reads_samples_from_sqlite(client, recs, settings)
     series = client.get(f"/api/recordings/{recs[0]['id']}/series", params={"fields": "roll_deg"}).json()
     assert scope["columns"]["roll_deg"].tolist() == pytest.approx(series["series"]["roll_deg"], abs=1e-6)
     assert scope["columns"]["t_s"].tolist() == pytest.approx(series["t_s"], abs=1e-9)
+
+
+def _marks(client, rec_id: int) -> dict:
+    """What each export says about the recording's calibration."""
+    import pyarrow.parquet as pq
+
+    gpx = ET.fromstring(client.get(f"/api/recordings/{rec_id}/export.gpx").content)
+    props = client.get(f"/api/recordings/{rec_id}/track.geojson").json()["features"][0]["properties"]
+    meta = pq.read_schema(io.BytesIO(client.get(f"/api/recordings/{rec_id}/export.parquet").content)).metadata
+    return {
+        "gpx": gpx.find(".//gpx:trk/gpx:desc", GPX_NS).text,
+        "geojson": (props["calibrated"], props["calibration_id"], props["calibration"]),
+        "parquet": meta[b"mrec.calibration"].decode(),
+    }
+
+
+def test_uncalibrated_data_is_marked_in_every_export_and_a_calibration_replaces_the_mark(client, settings, recs):
+    """Issue 12: data fused on the datasheet's nominal values says so in the file itself."""
+    import json
+
+    from fusion.calibration import Calibration
+
+    rec_id = recs[0]["id"]
+    before = _marks(client, rec_id)
+    assert before["gpx"].startswith("uncalibrated") and before["parquet"].startswith("uncalibrated")
+    assert before["geojson"][:2] == (False, None) and before["geojson"][2].startswith("uncalibrated")
+
+    cal = json.loads(Calibration.identity(4301).to_json())
+    assert client.put("/api/boards/4301/calibration", json=cal).status_code == 200
+    assert process_queue(settings) == 1  # the board's dump fused again with it
+    (rec,) = [r for r in client.get("/api/recordings").json() if r["segment_index"] == 0]
+    cid = rec["calibration_id"]
+    assert cid is not None
+    assert _marks(client, rec["id"]) == {
+        "gpx": f"calibration {cid}",
+        "geojson": (True, cid, f"calibration {cid}"),
+        "parquet": f"calibration {cid}",
+    }

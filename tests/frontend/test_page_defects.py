@@ -104,6 +104,9 @@ def test_a_damaged_upload_and_its_recordings_say_what_was_lost(site, make_page, 
     clean = next(r for r in site["recordings"] if not r["damage_summary"]["damaged"])
     page = open_recording(rp, site, clean["id"])
     assert page.locator("#rec-damage").count() == 0
+    # the storage box was fused on the datasheet's nominal values: its header says so (issue 12)
+    assert clean["calibration_id"] is None
+    assert "uncalibrated" in page.get_by_test_id("calibration").inner_text()
     assert rp.outside_requests() == [] and rp.errors == []
 
 
