@@ -104,11 +104,16 @@ function wireShare(el, id) {
 export async function mount(el, { match, params }) {
   const id = Number(match[1]);
   el.innerHTML = `<p class="muted">Loading recording ${id}…</p>`;
+  // people may leave while a request is out: then `el` holds the next page, left alone
+  const loading = el.firstElementChild;
+  const gone = { dispose() {} };
   /** @type {Recording} */
   let rec;
   try {
     rec = await api.recording(id);
+    if (!loading.isConnected) return gone;
   } catch (err) {
+    if (!loading.isConnected) return gone;
     el.innerHTML = `<div class="empty"><h2>Recording ${id} is not available</h2><p>${esc(err.message)}</p>
       <div class="actions"><a href="#/">Back to the fleet overview</a></div></div>`;
     return { dispose() {} };
@@ -176,9 +181,12 @@ export async function mount(el, { match, params }) {
 
   /** @type {import("./contract.js").Series} */
   let body;
+  const head = el.querySelector(".rec-head");
   try {
     body = await api.series(id, SHOWN_FIELDS, SERIES_POINTS);
+    if (!head.isConnected) return gone;
   } catch (err) {
+    if (!head.isConnected) return gone;
     el.querySelector(".rec-grid").innerHTML = `<div class="empty"><h2>The series could not be loaded</h2><p>${esc(err.message)}</p></div>`;
     return { dispose() {} };
   }

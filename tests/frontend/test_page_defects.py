@@ -275,3 +275,25 @@ def test_what_the_first_screen_shows_at_both_window_sizes(site, make_page, outpu
         if height < 1080:
             assert boxes["#altitude"]["top"] < height + 200  # one short scroll
         assert rp.errors == []
+
+
+def test_leaving_a_recording_page_while_it_loads_leaves_the_next_page_alone(site, make_page):
+    """The recording page went on after its series arrived though people had left: it wrote
+    into the next page ("Cannot read properties of null (reading 'clientWidth')")."""
+    rec = site["recordings"][0]
+    rp = make_page()
+    page = rp.page
+    held = []
+    page.route("**/api/recordings/*/series*", held.append)  # the series answers only when let go
+    page.goto(f"{site['server'].url}/#/recordings/{rec['id']}")
+    page.locator(".rec-head").wait_for()
+    page.wait_for_function("() => performance.getEntriesByType('resource').length > 0")
+    while not held:
+        page.wait_for_timeout(50)
+    page.evaluate("() => { location.hash = '#/'; }")
+    page.get_by_role("heading", name="Boards").wait_for()
+    with page.expect_response("**/api/recordings/*/series*"):
+        held[0].continue_()
+    page.evaluate("() => new Promise((done) => setTimeout(() => setTimeout(done, 50), 50))")  # its handlers ran
+    assert rp.errors == []
+    assert page.get_by_role("heading", name="Boards").is_visible() and page.locator(".rec-grid").count() == 0
