@@ -25,12 +25,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from ingest import record_counter
-from ingest.records import RecordFlag
-from simulator.board import SimulatedBoard
+from simulator.board import SimulatedBoard, live_row
 from simulator.environment import EARTH_RATE_RPS
 from simulator.events import smoothstep
-from simulator.gps import GpsErrorModel, fix_times_s, nmea_sentences, simulate_fixes
+from simulator.gps import GpsErrorModel, fix_times_s, simulate_fixes
 from simulator.mems import BoardErrors, SensorModel
 from simulator.motion import MotionBuilder
 from simulator.scenarios import TAIYUAN, _utc_ms
@@ -346,19 +344,10 @@ class BenchBoard(SimulatedBoard):
                     if row < n:
                         at_row.setdefault(row, g)
             for i in range(n):
-                rec = records[i].copy()
-                rec["tick"] = record_counter.wrap(tick)
-                rec["flags"] = int(rec["flags"]) | int(RecordFlag.LIVE)
-                g = at_row.get(i)
                 with self._cv:
                     self._clock_s = float(t_rec[i])
                     while self._queue and self._queue[0].t0 + self._queue[0].duration_s <= self._clock_s:
                         self._queue.pop(0)
                     self._cv.notify_all()
-                if g is not None:
-                    g = g.copy()
-                    g["tick"] = rec["tick"]
-                    yield rec, g, nmea_sentences(g)
-                else:
-                    yield rec, None, []
+                yield live_row(records[i], tick, at_row.get(i))
                 tick += 1

@@ -149,16 +149,7 @@ class SimulatedBoard:
                 row = min(max(int(g["tick"]) - 1, 0), n_chunk - 1)
                 at_row.setdefault(row, g)
             for i in range(n_chunk):
-                rec = records[i].copy()
-                rec["tick"] = record_counter.wrap(tick)
-                rec["flags"] = int(rec["flags"]) | int(RecordFlag.LIVE)
-                g = at_row.get(i)
-                if g is not None:
-                    g = g.copy()
-                    g["tick"] = rec["tick"]
-                    yield rec, g, nmea_sentences(g)
-                else:
-                    yield rec, None, []
+                yield live_row(records[i], tick, at_row.get(i))
                 tick += 1
             chunk += 1
 
@@ -198,3 +189,16 @@ def _drive_minute(mb: MotionBuilder, duration_s: float) -> None:
     mb.still(2.0)
     mb.drive([(5.0, v, 0.0), (t360, v, -rate), (t360, v, rate), (3.0, v, 0.0)], CAR)
     mb.still(max(duration_s - mb.now + 1.0, 1.0))
+
+
+def live_row(record, tick: int, fix) -> tuple:
+    """One streamed record stamped with its tick and the LIVE flag, and the GPS fix that shares
+    its tick with the fix's NMEA sentences (None and [] where no fix falls on it)."""
+    rec = record.copy()
+    rec["tick"] = record_counter.wrap(tick)
+    rec["flags"] = int(rec["flags"]) | int(RecordFlag.LIVE)
+    if fix is None:
+        return rec, None, []
+    g = fix.copy()
+    g["tick"] = rec["tick"]
+    return rec, g, nmea_sentences(g)

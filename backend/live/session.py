@@ -369,8 +369,7 @@ class LiveSession:
             elif ev.state == LinkState.CONNECTED and self.state != "closed":
                 self.state = "connected"  # the link restarts the stream by itself
                 if ev.identity is not None:
-                    self.board = _identity_dict(ev.identity)
-                    self.refresh_fleet()  # another board may have been plugged into the port
+                    self.board = _identity_dict(ev.identity)  # push_status below re-reads its fleet
             self.error = None if ev.state == LinkState.CONNECTED else self.error
             self._tap(ev)
             self.push_status(force=True)

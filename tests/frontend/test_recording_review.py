@@ -164,6 +164,18 @@ def test_the_burst_chart_shows_the_bursts_samples_in_g_and_mps2(site, make_page,
     assert rp.outside_requests() == [] and rp.errors == []
 
 
+def _select_and_rest(page, flag, ev) -> float:
+    """Click an event's flag; wait until the URL names it and the replay rests on its key time."""
+    flag.click()
+    page.wait_for_function(f"() => location.hash.includes('event={ev['id']}')")
+    key = _key_time(ev)
+    page.wait_for_function(
+        f"() => !window.mrec.recording.state.playing && Math.abs(window.mrec.recording.state.t - {key}) < 0.05",
+        polling=100,
+    )
+    return key
+
+
 def _session_for(server, recording_id):
     sessions = [s for s in server.hub.sessions() if s.key == f"recording:{recording_id}"]
     return sessions[-1] if sessions else None
@@ -215,13 +227,7 @@ def test_events_on_the_charts_match_the_api_and_a_click_replays_one_in_3d(site, 
     page.screenshot(path=str(output_dir / "review-03-events-1280x800.png"), full_page=True)
 
     # ---- click the flag: the charts zoom around it, the replay runs through it and rests on it
-    flag.click()
-    page.wait_for_function(f"() => location.hash.includes('event={ev['id']}')")
-    key = _key_time(ev)
-    page.wait_for_function(
-        f"() => !window.mrec.recording.state.playing && Math.abs(window.mrec.recording.state.t - {key}) < 0.05",
-        polling=100,
-    )
+    key = _select_and_rest(page, flag, ev)
     zoom = page.evaluate(
         "(() => { const u = window.mrec.recording.charts.roll; return [u.scales.x.min, u.scales.x.max]; })()"
     )
@@ -380,13 +386,7 @@ def test_events_on_the_trace_select_them_and_the_camera_goes_to_the_box(site, ma
     # the 3D client is connected before the click, so its camera is the one that moves
     session = _session_for(site["server"], rec_id)
     wait_until(lambda: session is not None and len(session.server.get_clients()) > 0, "the viser client", page)
-    flag.click()
-    page.wait_for_function(f"() => location.hash.includes('event={ev['id']}')")
-    key = _key_time(ev)
-    page.wait_for_function(
-        f"() => !window.mrec.recording.state.playing && Math.abs(window.mrec.recording.state.t - {key}) < 0.05",
-        polling=100,
-    )
+    key = _select_and_rest(page, flag, ev)
     expect(page.locator(f'#fig5 .trace-mark[data-id="{ev["id"]}"]')).to_have_class(re.compile(r"\bselected\b"))
     wait_until(lambda: abs(session.scene.t_s - key) < 0.05, "the 3D view at the event", page)
     wait_until(lambda: session.scene.highlighted_face == ev["struck_face"], "the struck face", page)
