@@ -47,10 +47,15 @@ def generate(schema: dict) -> str:
         return out.read_text()
 
 
-def typecheck(tsconfig: Path = TSCONFIG) -> subprocess.CompletedProcess:
-    """tsc --noEmit --checkJs with `tsconfig` (the dashboard's, unless a test passes another)."""
+def typecheck(tsconfig: Path = TSCONFIG, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    """tsc --noEmit --checkJs with `tsconfig` (the dashboard's, unless a test passes another);
+    tsc names each error's file relative to `cwd`."""
     return subprocess.run(
-        ["node", str(TSC), "-p", str(tsconfig), "--pretty", "false"], capture_output=True, text=True, timeout=600
+        ["node", str(TSC), "-p", str(tsconfig), "--pretty", "false"],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=cwd,
     )
 
 
