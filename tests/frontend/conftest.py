@@ -40,6 +40,17 @@ def storage_box_fused(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
+def car_dump_fused(dump_image, tmp_path_factory):
+    """The car figure-eight (`dump_image`) uploaded through the API and fused by a real
+    `mrec worker`, once a session, for the modules that read its recording (test_viewer_idle,
+    test_hostile_pages, test_board_page, test_firefox: each on its own copy through `fused_site`); the
+    dashboard tests that test the upload itself upload it through the page."""
+    from frontend_testkit import fuse_through_worker
+
+    return fuse_through_worker(tmp_path_factory.mktemp("car-dump-fused"), dump_image, "board-4242.bin")
+
+
+@pytest.fixture(scope="session")
 def dump_image() -> bytes:
     """A small simulated dump: the simulator's car figure-eight when it is there."""
     from frontend_testkit import simulated_dump

@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from frontend_testkit import upload, wait_job, wait_until
+from frontend_testkit import fused_site, wait_until
 
 from fusion.calibration import Calibration
 
@@ -23,11 +23,18 @@ def _calibration(serial: int, scale: float, bias: float) -> dict:
     return cal
 
 
-def test_board_page_history_install_compare_roll_back(server, worker, make_page, dump_image, tmp_path):
+@pytest.fixture(scope="module")
+def site(car_dump_fused, tmp_path_factory):
+    """The car figure-eight fused once a session (frontend/conftest.py), on this module's copy,
+    with a real `mrec worker` for the reprocessing a roll back queues."""
+    with fused_site(car_dump_fused, tmp_path_factory.mktemp("data"), worker=True) as s:
+        yield s
+
+
+def test_board_page_history_install_compare_roll_back(site, make_page, tmp_path):
+    server = site["server"]
     with server.client() as c:
-        body = upload(c, dump_image, "board.bin")
-        serial = body["dump"]["board_serial"]
-        assert wait_job(c, body["job"]["id"], worker)["state"] == "done"
+        serial = c.get(f"/api/dumps/{site['dump_id']}").json()["board_serial"]
         rp = make_page()
         page = rp.page
         page.goto(f"{server.url}/#/")  # the fleet list links each board's page

@@ -16,7 +16,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from frontend_testkit import upload, wait_job
+from frontend_testkit import fused_site
 
 pytestmark = pytest.mark.browser
 
@@ -37,12 +37,18 @@ def _sign_in_link(server) -> str:
     return f"{server.url}/api/session/link/{accounts.sign_in_link(server.application, Actor.cli(), ADMIN)}"
 
 
-def test_fleet_and_recording_pages_draw_in_firefox(server, client, worker, dump_image, output_dir):
+@pytest.fixture(scope="module")
+def site(car_dump_fused, tmp_path_factory):
+    """The car figure-eight fused once a session (frontend/conftest.py), on this module's copy."""
+    with fused_site(car_dump_fused, tmp_path_factory.mktemp("data")) as s:
+        yield s
+
+
+def test_fleet_and_recording_pages_draw_in_firefox(site, output_dir):
     if not FIREFOX.exists() or shutil.which("node") is None or not (CHECK / "node_modules" / "puppeteer-core").exists():
         pytest.skip("Firefox ESR, node or puppeteer-core missing (`make test` installs them)")
-    job = wait_job(client, upload(client, dump_image)["job"]["id"], worker)
-    assert job["state"] == "done", job
-    rec_id = max(job["result"]["recording_ids"])
+    server, client = site["server"], site["client"]
+    rec_id = max(client.get(f"/api/dumps/{site['dump_id']}").json()["recording_ids"])
     n_served = len(client.get(f"/api/recordings/{rec_id}/series?{SERIES_QUERY}").json()["t_s"])
 
     run = subprocess.run(

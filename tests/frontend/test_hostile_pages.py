@@ -13,7 +13,7 @@ import threading
 
 import pytest
 from conftest import CHROMIUM, CHROMIUM_ARGS
-from frontend_testkit import CSP_WATCH, upload, wait_job, wait_until
+from frontend_testkit import CSP_WATCH, fused_site, upload, wait_until
 
 pytestmark = pytest.mark.browser
 
@@ -153,10 +153,17 @@ def test_the_dashboard_on_its_own_origin_still_uploads_and_streams(server, clien
     assert len(client.get("/api/dumps").json()) == 1
 
 
-def test_the_dashboard_live_page_and_3d_view_run_under_their_csp(server, client, worker, dump_image, make_page):
-    dump = upload(client, dump_image)
-    assert wait_job(client, dump["job"]["id"], worker)["state"] == "done"
-    rec_id = client.get(f"/api/dumps/{dump['dump']['id']}").json()["recording_ids"][0]
+@pytest.fixture(scope="module")
+def site(car_dump_fused, tmp_path_factory):
+    """The car figure-eight fused once a session (frontend/conftest.py), on this module's copy
+    (make_page signs in to site["server"] in a test that has no `server`)."""
+    with fused_site(car_dump_fused, tmp_path_factory.mktemp("data")) as s:
+        yield s
+
+
+def test_the_dashboard_live_page_and_3d_view_run_under_their_csp(site, make_page):
+    server, client = site["server"], site["client"]
+    rec_id = client.get(f"/api/dumps/{site['dump_id']}").json()["recording_ids"][0]
 
     rp = make_page()
     page = rp.page

@@ -6,7 +6,7 @@ is in docs/benchmarks/frontend.md (benchmarks/idle_page_cpu.py)."""
 from __future__ import annotations
 
 import pytest
-from frontend_testkit import upload, wait_job
+from frontend_testkit import fused_site
 
 pytestmark = pytest.mark.browser
 
@@ -27,10 +27,16 @@ QUIET_FOR = """(quietMs) => {
 }"""
 
 
-def test_the_idle_3d_view_draws_no_frames_until_something_changes(server, client, worker, dump_image, make_page):
-    body = upload(client, dump_image)
-    assert wait_job(client, body["job"]["id"], worker)["state"] == "done"
-    rec_id = client.get(f"/api/dumps/{body['dump']['id']}").json()["recording_ids"][-1]
+@pytest.fixture(scope="module")
+def site(car_dump_fused, tmp_path_factory):
+    """The car figure-eight fused once a session (frontend/conftest.py), on this module's copy."""
+    with fused_site(car_dump_fused, tmp_path_factory.mktemp("data")) as s:
+        yield s
+
+
+def test_the_idle_3d_view_draws_no_frames_until_something_changes(site, make_page):
+    server, client = site["server"], site["client"]
+    rec_id = client.get(f"/api/dumps/{site['dump_id']}").json()["recording_ids"][-1]
     rp = make_page(1280, 800)
     rp.context.add_init_script(script=COUNT_FRAMES)
     page = rp.page
