@@ -48,13 +48,21 @@ def test_schemathesis_finds_no_failure(served, tmp_path):
     coverage, fuzzing and stateful phases with every check: no 500, every status and media
     type documented, bodies as the schema says, schema-valid requests accepted and invalid
     ones refused, `Allow` right on 405s."""
-    srv, _, token = served
+    srv, client, token = served
+    # The server's own /openapi.json, read by the kit's client (Schemathesis gives a schema URL
+    # 10 s to answer, which building it took at load 26) and handed over as a file: the same schema.
+    schema = tmp_path / "openapi.json"
+    r = client.get("/openapi.json")
+    assert r.status_code == 200, r.text
+    schema.write_bytes(r.content)
     cmd = [
         str(Path(sys.executable).with_name("schemathesis")),
         "--config-file",
         str(HERE / "schemathesis.toml"),
         "run",
-        f"{srv.url}/openapi.json",
+        str(schema),
+        "--url",
+        srv.url,
         "--checks",
         "all",
         "--max-examples",
