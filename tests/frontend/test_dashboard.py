@@ -76,7 +76,8 @@ def test_upload_to_figures_and_3d_replay(server, client, worker, dump_image, mak
         "#file-picker", files=[{"name": "board-4242.bin", "mimeType": "application/octet-stream", "buffer": dump_image}]
     )
     row = page.locator('.upload[data-filename="board-4242.bin"]')
-    row.locator(".detail a[data-recording]").first.wait_for(timeout=120_000)
+    # a guard against a hang only: in a fresh clone the first worker compiles the filter (280 s at load 17)
+    row.locator(".detail a[data-recording]").first.wait_for(timeout=600_000)
     states = page.evaluate("window.__states['board-4242.bin']")
     assert states[0] == "uploading" and "processing" in states and states[-1] == "done", states
     assert "damage" in row.inner_text()
