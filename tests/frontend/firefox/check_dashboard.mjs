@@ -37,7 +37,16 @@ try {
   result.fleet_links = await page.$$eval('a[href*="recordings/"]', (as) => as.length);
   await page.screenshot({ path: `${shots}/firefox-fleet.png` });
   await page.goto(`${base}/#/recordings/${recordingId}`, { waitUntil: "networkidle0" });
-  await page.reload({ waitUntil: "networkidle0" });
+  // Firefox's BiDi reload is now and then refused while the hash navigation settles
+  // ("ProtocolError (browsingContext.reload)"): one more try, and the first error is kept.
+  try {
+    await page.reload({ waitUntil: "networkidle0" });
+  } catch (e) {
+    if (!String(e).includes("browsingContext.reload")) throw e;
+    result.reload_retried = String(e);
+    await new Promise((r) => setTimeout(r, 1000));
+    await page.reload({ waitUntil: "networkidle0" });
+  }
   await page.waitForFunction(() => window.mrec?.recording?.points > 0, { timeout: 120000 });
   result.points = await page.evaluate(() => window.mrec.recording.points);
   result.charts = await page.evaluate(() => Object.fromEntries(
