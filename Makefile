@@ -35,7 +35,7 @@ demo: $(STAMP)
 	$(BIN)/mrec demo
 
 test: $(STAMP) browser lint
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q --durations=30
 
 # ruff's lint and format check (pyproject.toml [tool.ruff]); `make format` rewrites in place
 lint: $(STAMP)
