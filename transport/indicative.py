@@ -59,6 +59,19 @@ def _label(rate_hz: float) -> str:
     return f"indicative ({rate_hz:.0f} Hz)"
 
 
+def _launched(sat: np.ndarray, a: int, b: int) -> bool:
+    """True when the fall of records [a, b) began as a pulse's flight, not a release.
+
+    A box that is let go falls from about 1 g; one that a bump (or a knock) throws has just
+    been pushed up hard enough to clip the part (+1.7 g on the vertical axis is 0.7 g of
+    dynamic acceleration), and leaves the bed for a flight of a few centimetres, under one
+    record period, before it lands. At 5 Hz the push falls in the record before the fall (or in
+    the fall's first record when the fall runs on into the next): its ACC_SATURATED flag. Such a
+    flight is the pulse's, reported as its shock; like the burst detector's rule
+    (transport/shocks.py: a fall right after a pulse is that pulse's flight)."""
+    return bool((a > 0 and sat[a - 1]) or (b - a >= 2 and sat[a]))
+
+
 def detect_in_records(
     p: PlacedSegment, g_local: float, ctx, cfg: IndicativeConfig = IndicativeConfig()
 ) -> tuple[list[Shock], list[Drop]]:
@@ -93,6 +106,8 @@ def detect_in_records(
         fall_s = float(deficit[a:b].sum() * dt)
         if fall_s < cfg.fall_min_s:
             continue
+        if _launched(sat, a, b):
+            continue  # a bump's flight: its push and landing are the shock found below
         # a falling box hits something: the next saturated (or strongly off-gravity) record within
         # 0.4 s; without one this was a hard lift or a swing, not a fall
         # (a saturated record inside the run holds the fall's end and the clipped impact)
