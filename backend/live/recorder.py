@@ -19,7 +19,6 @@ from typing import Any
 import numpy as np
 
 from backend.usecases import live_recordings
-from fusion.columns import FUSED_COLUMNS
 from ingest import record_counter
 
 log = logging.getLogger(__name__)
@@ -127,7 +126,10 @@ class LiveRecorder:
         if not self._pending:
             return
         rows, self._pending = self._pending, []
-        columns = {name: np.array([r.get(name, np.nan) for r in rows], dtype=np.float64) for name in FUSED_COLUMNS}
+        columns = {
+            name: np.array([r.get(name, np.nan) for r in rows], dtype=np.float64)
+            for name in live_recordings.STORED_COLUMNS
+        }
         try:
             with _WRITE_LOCK:
                 live_recordings.append_live_samples(self.app, self.actor, self.recording_id, columns)

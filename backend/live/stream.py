@@ -118,7 +118,8 @@ class LiveStream:
         decided = self.fuser.clock_decided
         rows = self.fuser.push_many([p[1] for p in pending], records, [p[3] for p in pending])
         wires = []
-        for (tick, _t, _rec, _gps, rx_ms, gap_before), row in zip(pending, rows):
+        for (tick, _t, rec, _gps, rx_ms, gap_before), row in zip(pending, rows):
+            row["record_flags"] = int(rec["flags"])  # stored as a dump's records' are (the detectors read them)
             wire = {k: _num(row[k]) if k in row else None for k in WIRE_FIELDS}
             wire["tick"] = tick
             if row.get("at_fix"):

@@ -10,7 +10,7 @@ from __future__ import annotations
 import sqlite_utils
 
 from backend.store.db import write_txn
-from fusion.columns import FUSED_COLUMNS
+from backend.store.samples import STORED_COLUMNS
 
 _V1 = """
 CREATE TABLE boards (
@@ -312,9 +312,10 @@ MIGRATIONS: list[str] = [_V1, _V2, _V3, _TRIPS_AND_EVENTS, _ACCOUNTS, _REJECTED_
 
 
 def _sync_sample_columns(db: sqlite_utils.Database) -> None:
-    """One BLOB column per fused column: added when fusion/columns.py grows, never dropped."""
+    """One BLOB column per stored column (the fused ones and the records' flags): added when
+    fusion/columns.py or samples.RECORD_COLUMNS grows, never dropped."""
     have = {row[1] for row in db.execute("PRAGMA table_info(samples)")}
-    for name in FUSED_COLUMNS:
+    for name in STORED_COLUMNS:
         if name not in have:
             db.execute(f'ALTER TABLE samples ADD COLUMN "{name}" BLOB')
 
@@ -334,7 +335,7 @@ def migrate(db: sqlite_utils.Database) -> int:
     _refuse_newer(schema_version(db))
     if schema_version(db) == len(MIGRATIONS):
         have = {row[1] for row in db.execute("PRAGMA table_info(samples)")}
-        if set(FUSED_COLUMNS) <= have:
+        if set(STORED_COLUMNS) <= have:
             return schema_version(db)
     with write_txn(db):
         version = schema_version(db)

@@ -16,11 +16,19 @@ import sqlite_utils
 
 from fusion.columns import FUSED_COLUMNS
 
+# What the raw records add to the fused series, stored beside it for every recording (a dump's
+# segments and a live session's alike), so that detection from the store sees what it sees in a
+# parsed dump: the firmware's record flags (ingest.records.RecordFlag: a sample of the period
+# saturated, the record that tripped the trigger). Not fused values: not served as chart fields.
+RECORD_COLUMNS: dict[str, str] = {"record_flags": "RecordFlag bits"}
+STORED_COLUMNS: dict[str, str] = {**FUSED_COLUMNS, **RECORD_COLUMNS}
+
 # float64 where float32 would lose what matters (time, absolute position, long distances).
 _WIDE = {"t_s", "utc_ms", "lat_deg", "lon_deg", "east_m", "north_m", "up_m", "distance_m"}
 COLUMN_DTYPES: dict[str, np.dtype] = {
     name: np.dtype("<f8") if name in _WIDE else np.dtype("<f4") for name in FUSED_COLUMNS
 }
+COLUMN_DTYPES["record_flags"] = np.dtype("<f4")  # 16 bits, exact in float32; NaN where not known
 CHUNK_SAMPLES = 65_536
 
 
@@ -30,18 +38,18 @@ class UnknownField(ValueError):
 
 def _check_fields(fields: Iterable[str]) -> list[str]:
     fields = list(fields)
-    unknown = [f for f in fields if f not in FUSED_COLUMNS]
+    unknown = [f for f in fields if f not in STORED_COLUMNS]
     if unknown:
-        raise UnknownField(f"unknown field(s): {', '.join(unknown)}; known: {', '.join(FUSED_COLUMNS)}")
+        raise UnknownField(f"unknown field(s): {', '.join(unknown)}; known: {', '.join(STORED_COLUMNS)}")
     return fields
 
 
 def normalise_columns(columns: Mapping[str, object]) -> tuple[dict[str, np.ndarray], int]:
-    """Fusion's output (or a live batch) as 1-D arrays of one common length; missing
-    columns become NaN, unknown keys are an error (a misspelt column must not vanish)."""
-    unknown = [k for k in columns if k not in FUSED_COLUMNS]
+    """Fusion's output (or a live batch), with the record columns, as 1-D arrays of one common
+    length; missing columns become NaN, unknown keys are an error (a misspelt column must not vanish)."""
+    unknown = [k for k in columns if k not in STORED_COLUMNS]
     if unknown:
-        raise UnknownField(f"not fused columns: {', '.join(unknown)}")
+        raise UnknownField(f"not stored columns: {', '.join(unknown)}")
     if "t_s" not in columns:
         raise ValueError("columns must include t_s")
     arrays = {k: np.atleast_1d(np.asarray(v, dtype=np.float64)) for k, v in columns.items()}
@@ -49,7 +57,7 @@ def normalise_columns(columns: Mapping[str, object]) -> tuple[dict[str, np.ndarr
     for k, a in arrays.items():
         if a.ndim != 1 or a.shape[0] != n:
             raise ValueError(f"column {k} has shape {a.shape}, expected ({n},)")
-    out = {k: arrays.get(k, np.full(n, np.nan)) for k in FUSED_COLUMNS}
+    out = {k: arrays.get(k, np.full(n, np.nan)) for k in STORED_COLUMNS}
     return out, n
 
 
@@ -66,7 +74,7 @@ def write_chunks(db: sqlite_utils.Database, recording_id: int, columns: dict[str
     if n == 0:
         return 0
     chunk, first = next_chunk(db, recording_id)
-    names = list(FUSED_COLUMNS)
+    names = list(STORED_COLUMNS)
     sql = (
         "INSERT INTO samples (recording_id, chunk, first_index, n, t_first_s, t_last_s, "
         + ", ".join(f'"{c}"' for c in names)
@@ -113,7 +121,7 @@ def read_series(
         parts = []
         for row in rows:
             blob = row[j]
-            if blob is None:  # a column added to FUSED_COLUMNS after this chunk was written
+            if blob is None:  # a column added to STORED_COLUMNS after this chunk was written
                 n = len(row[0]) // COLUMN_DTYPES["t_s"].itemsize
                 parts.append(np.full(n, np.nan))
             else:

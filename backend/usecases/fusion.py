@@ -11,6 +11,8 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 
+import numpy as np
+
 from backend.permissions import Actor, Resource
 from backend.store import LeaseLost, SegmentResult  # noqa: F401  (LeaseLost: what fuse_job raises)
 from backend.usecases import trips
@@ -138,6 +140,13 @@ def _segment_progress(progress: _Progress, done: int, n: int, total: int) -> Cal
     return on_progress
 
 
+def _record_flags(segment, columns: dict) -> np.ndarray:
+    """The records' firmware flags beside their fused rows (stored for dumps and live sessions
+    alike, backend/store/samples.RECORD_COLUMNS); NaN if fusion did not keep one row per record."""
+    flags = np.asarray(segment.sensors["flags"], dtype=np.float64)
+    return flags if flags.shape == np.shape(columns["t_s"]) else np.full(np.shape(columns["t_s"]), np.nan)
+
+
 def _detect_events(segments, fused_columns: list[dict]) -> trips.Detected:
     """The trip and its events from the segments just fused (transport.detect), in the
     segments' order; their recording ids are filled in once the results are stored."""
@@ -194,7 +203,7 @@ def fuse_job(app: App, actor: Actor, job: dict, owner: str) -> dict:
                 trigger=getattr(seg.trigger, "name", str(seg.trigger)),
                 start_tick=int(seg.start_tick),
                 rate_hz=float(seg.rate_hz),
-                columns=columns,
+                columns={**columns, "record_flags": _record_flags(seg, columns)},
                 start_utc_ms=int(seg.start_utc_ms) or None,
                 damage=_segment_damage(seg, report),
                 board_id=segment_boards.get(int(seg.board_serial)),

@@ -9,6 +9,7 @@ from collections.abc import Mapping
 
 from backend.errors import storage_full
 from backend.permissions import Actor, Resource
+from backend.store.samples import STORED_COLUMNS  # noqa: F401  (the recorder's columns: fused rows and record flags)
 from backend.usecases import trips
 from backend.usecases.context import App
 

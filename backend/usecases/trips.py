@@ -260,19 +260,23 @@ def detect_live_trip(app: App, actor: Actor, recording_id: int) -> int | None:
 
     app.permissions.require(actor, "recording.record", Resource("recording", recording_id))
     rec = app.store.recordings.get(recording_id)
-    columns = app.store.recordings.read_series(recording_id, [c for c in FUSED_COLUMNS if c != "t_s"])
+    columns = app.store.recordings.read_series(
+        recording_id, [*(c for c in FUSED_COLUMNS if c != "t_s"), "record_flags"]
+    )
     t = columns["t_s"]
     if t.size < 2:
         return None
     # a live wire may repeat or reorder a time stamp; detection wants strictly increasing times
     keep = np.r_[True, t[1:] > np.maximum.accumulate(t)[:-1]]
     columns = {k: np.asarray(v, float)[keep] for k, v in columns.items()}
+    flags = columns.pop("record_flags")  # the records' firmware flags, as a dump's (NaN: stored before they were)
     segment = TripSegment(
         index=int(rec["segment_index"]),
         columns=columns,
         rate_hz=float(rec["rate_hz"]),
         trigger=str(rec["trigger"]).lower(),
         start_tick=rec["start_tick"],
+        flags=np.where(np.isfinite(flags), flags, 0).astype(np.uint16),
         board_serial=int(rec["board_serial"]),
     )
     inputs = [SegmentInput(int(rec["segment_index"]), int(t[keep].size), float(t[0]), recording_id)]

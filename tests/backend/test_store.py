@@ -100,7 +100,7 @@ def test_live_recording_appends_and_finishes(store, settings):
 def test_append_checks_its_columns(store):
     recs = store.recordings
     rid = recs.create_live(78, 5.0)
-    with pytest.raises(ValueError, match="not fused columns"):
+    with pytest.raises(ValueError, match="not stored columns"):
         recs.append_samples(rid, {"t_s": [0.0], "rol_deg": [1.0]})
     with pytest.raises(ValueError, match="shape"):
         recs.append_samples(rid, {"t_s": [0.0, 0.2], "roll_deg": [1.0]})
