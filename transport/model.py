@@ -69,6 +69,10 @@ class TripSegment:
     closed: bool = True  # the board closed the segment (False: power loss or a lost last page)
     head_lost: bool = False
     board_serial: int | None = None
+    # the GPS fixes that tie the tick to UTC: the tick each was decoded at and its UTC (ms); None
+    # where only the fused utc_ms column is known (a live recording's store, a CSV)
+    gps_tick: np.ndarray | None = None
+    gps_utc_ms: np.ndarray | None = None
 
     def __post_init__(self):
         t = np.asarray(self.columns["t_s"], float)

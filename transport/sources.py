@@ -53,6 +53,7 @@ def windows_from_burst(burst: Burst, start_tick: int, record_rate_hz: float) -> 
 def segment_from_records(segment: Segment, fused: dict[str, np.ndarray]) -> TripSegment:
     """One dump segment (raw) and its fused columns, with its event bursts (format 2)."""
     windows = [w for b in segment.bursts for w in windows_from_burst(b, segment.start_tick, segment.rate_hz)]
+    fixes = segment.gps[(segment.gps["fix"] > 0) & (segment.gps["utc_ms"] > 0)] if len(segment.gps) else segment.gps
     return TripSegment(
         index=int(segment.segment_index),
         columns=fused,
@@ -64,6 +65,8 @@ def segment_from_records(segment: Segment, fused: dict[str, np.ndarray]) -> Trip
         closed=bool(segment.closed),
         head_lost=bool(segment.head_lost),
         board_serial=int(segment.board_serial),
+        gps_tick=np.asarray(fixes["tick"], np.int64),
+        gps_utc_ms=np.asarray(fixes["utc_ms"], np.float64),
     )
 
 

@@ -19,6 +19,7 @@ from ingest import record_counter
 from transport.model import TripSegment
 
 CLOCK_TOLERANCE_S = 1.0  # a segment placed this much before the previous end is a clock fault
+TICK_CLOCK_TOLERANCE_MS = 500.0  # a fix this far off the tick's line is an outlier (as Segment.tick_to_utc)
 
 
 @dataclass
@@ -107,6 +108,88 @@ def _utc_line(seg: TripSegment) -> tuple[float, float] | None:
     return offset, offset + float(t[-1]) * 1000.0
 
 
+def _restarted(seg: TripSegment, prev: TripSegment | None) -> bool:
+    return prev is not None and (seg.trigger == "power_on" or not prev.closed)
+
+
+@dataclass(frozen=True)
+class TickClock:
+    """One boot's tick tied to UTC: utc_ms = utc0_ms + ms_per_tick * (tick - ref_tick), fitted
+    through the GPS fixes of all the boot's segments."""
+
+    ref_tick: int
+    utc0_ms: float
+    ms_per_tick: float
+
+    def utc_ms(self, tick: int) -> float:
+        return self.utc0_ms + self.ms_per_tick * float(record_counter.offset(tick, self.ref_tick))
+
+
+def _tick_clock(group: list[TripSegment]) -> TickClock | None:
+    """The boot's tick clock where its segments' fixes lie on one line, else None.
+
+    Each fix is stamped with the tick at which the board decoded it, some 0.1-0.3 s after its UTC
+    second (the receiver's latency), rounded down to the tick's period: a segment's own line
+    through a few minutes of fixes is off by the median of those draws, 10-50 ms from one segment
+    to the next, and a trip placed segment by segment from UTC carries that into every event. The tick
+    itself is exact between records; where it ran through the idle spans (the fixes of every
+    segment agree with one line within TICK_CLOCK_TOLERANCE_MS) one line through all the boot's
+    fixes (thousands) places every segment on the same clock, off by the same latency for all.
+    Where the firmware paused it while idle the segments disagree by the idle time: None (each
+    segment is placed from its own UTC, docs/recorder-format.md)."""
+    segs = [s for s in group if s.start_tick is not None and s.gps_tick is not None and len(s.gps_tick)]
+    if len(segs) < 2 or len(segs) != len(group) or len({s.rate_hz for s in segs}) != 1:
+        return None
+    ref = int(segs[0].start_tick)
+    nominal = 1000.0 / segs[0].rate_hz
+    x = np.concatenate([record_counter.offset(np.asarray(s.gps_tick, np.int64), ref) for s in segs]).astype(float)
+    y = np.concatenate([np.asarray(s.gps_utc_ms, float) for s in segs])
+    which = np.concatenate([np.full(len(s.gps_tick), k) for k, s in enumerate(segs)])
+    offset = float(np.median(y - x * nominal))
+    keep = np.abs(y - (offset + x * nominal)) < TICK_CLOCK_TOLERANCE_MS
+    if keep.sum() < 2:
+        return None
+    slope = nominal
+    if np.ptp(x[keep]) * nominal >= 10_000.0:
+        b, _ = np.polyfit(x[keep], y[keep], 1)
+        if abs(b / nominal - 1.0) < 0.01:
+            slope = float(b)
+    # the mean, not the median: the residuals are latency rounded down to the tick's period (at
+    # 5 Hz mostly 0 or -200 ms), whose median jumps by the period where their mean converges
+    offset = float(np.mean(y[keep] - slope * x[keep]))
+    residual = y - (offset + slope * x)
+    for k in range(len(segs)):
+        mine = which == k
+        if abs(float(np.median(residual[mine]))) > TICK_CLOCK_TOLERANCE_MS:
+            return None  # the tick did not run through this idle span
+    return TickClock(ref, offset, slope)
+
+
+def _tick_clocks(segments: list[TripSegment]) -> dict[int, TickClock]:
+    """The tick clock of each boot (by id of its segments), where one fits."""
+    groups: list[list[TripSegment]] = []
+    prev = None
+    for seg in segments:
+        if not groups or _restarted(seg, prev):
+            groups.append([])
+        groups[-1].append(seg)
+        prev = seg
+    out = {}
+    for group in groups:
+        clock = _tick_clock(group)
+        if clock is not None:
+            out.update({id(s): clock for s in group})
+    return out
+
+
+def _first_tick(seg: TripSegment) -> int:
+    return record_counter.advance(int(seg.start_tick), round(float(seg.col("t_s")[0]) * seg.rate_hz))
+
+
+def _last_tick(seg: TripSegment) -> int:
+    return record_counter.advance(int(seg.start_tick), round(float(seg.col("t_s")[-1]) * seg.rate_hz))
+
+
 def build_trip(segments: list[TripSegment]) -> Trip:
     """Place segments (in the order the parser gives: time order) on one trip clock."""
     placed: list[PlacedSegment] = []
@@ -117,12 +200,16 @@ def build_trip(segments: list[TripSegment]) -> Trip:
     start_utc: float | None = None
     prev: PlacedSegment | None = None
     prev_utc = None
+    segments = [s for s in segments if len(s)]
+    clocks = _tick_clocks(segments)
     for seg in segments:
-        if len(seg) == 0:
-            continue
         t_local = seg.col("t_s")
         utc = _utc_line(seg)
-        restarted = prev is not None and (seg.trigger == "power_on" or not prev.segment.closed)
+        clock = clocks.get(id(seg))
+        if clock is not None:  # the boot's tick clock: UTC at t_s = 0 and at the last record
+            u0 = clock.utc_ms(_first_tick(seg)) - float(t_local[0]) * 1000.0
+            utc = (u0, clock.utc_ms(_last_tick(seg)))
+        restarted = _restarted(seg, prev.segment if prev else None)
         if restarted:
             boot += 1
         if prev is None:
@@ -130,7 +217,9 @@ def build_trip(segments: list[TripSegment]) -> Trip:
             known = True
         else:
             gap = None
-            if utc is not None and prev_utc is not None:
+            if clock is not None and clocks.get(id(prev.segment)) is clock:
+                gap = (clock.utc_ms(_first_tick(seg)) - clock.utc_ms(_last_tick(prev.segment))) / 1000.0
+            elif utc is not None and prev_utc is not None:
                 gap = (utc[0] + float(t_local[0]) * 1000.0 - prev_utc[1]) / 1000.0
             elif (
                 not restarted
