@@ -1,12 +1,14 @@
 // The calibration wizard on the live page: "Calibrate" opens a guided session on the connected
 // board. The session's state lives on the server (backend/usecases/calibration_wizard.py); this
 // module only shows it, polling GET /api/live/sessions/{id}/calibration: the step asked for, the
-// board's orientation (which face is down now, which should be, a bubble level), what the board
+// board's orientation (a 3D cube turned by the measured up direction, the side to set down
+// highlighted, and a bubble level), what the board
 // does wrong, the faces and turns ticked off, the field sphere's coverage during the tumble, then
 // the fit's verdict against the previous calibration, with Accept and Cancel.
 
 import { api } from "./api.js";
 import { esc, num } from "./format.js";
+import { cubeMarkup, poseCube } from "./orientation_cube.js";
 
 /**
  * @typedef {import("../types/openapi").components["schemas"]["WizardState"]} WizardState
@@ -14,7 +16,6 @@ import { esc, num } from "./format.js";
  */
 
 const POLL_MS = 400;
-const FACES = ["z_up", "z_down", "x_up", "x_down", "y_up", "y_down"];
 
 /** "x_up" -> "+X" (the axis that points up) @param {string} face */
 const upLabel = (face) => (face.endsWith("_up") ? "+" : "−") + face[0].toUpperCase();
@@ -55,7 +56,7 @@ const TEMPLATE = `
   <p id="wz-message" class="bad wizard-message" role="alert" data-testid="wizard-message" hidden></p>
   <div class="wizard-body">
     <div class="wizard-orientation" aria-label="the board's orientation">
-      <div id="wz-faces" class="wizard-faces" data-testid="wizard-faces"></div>
+      <div id="wz-cube-box" class="wizard-cube" data-testid="wizard-faces">${cubeMarkup()}</div>
       <canvas id="wz-level" width="140" height="140" aria-label="bubble level: the measured up direction"></canvas>
       <div class="wizard-hold"><span id="wz-hold-bar"></span></div>
       <span id="wz-orientation-text" class="muted" data-testid="wizard-orientation"></span>
@@ -117,7 +118,7 @@ export function mountWizard(host, sessionId, showError) {
     const msg = running ? w.guide.message : w.reason;
     $("wz-message").hidden = !msg;
     $("wz-message").textContent = msg || "";
-    renderFaces(w);
+    renderOrientation(w);
     drawLevel(w);
     const tumbling = w.guide.step?.kind === "tumble" || w.guide.steps[w.guide.steps.length - 1].done;
     $("wz-sphere-box").hidden = !tumbling;
@@ -135,15 +136,12 @@ export function mountWizard(host, sessionId, showError) {
     }
   }
 
-  /** @param {WizardState} w */
-  function renderFaces(w) {
+  /** The cube turned to the board's measured up direction, the side to set down marked. @param {WizardState} w */
+  function renderOrientation(w) {
     const step = w.guide.step;
     const target = step?.kind === "face" ? step.target : null;
-    $("wz-faces").innerHTML = FACES.map((f) => {
-      const done = w.guide.steps.find((s) => s.kind === "face" && s.target === f)?.done;
-      const cls = ["face", f === target ? "target" : "", f === w.guide.face_now ? "now" : "", done ? "done" : ""].filter(Boolean).join(" ");
-      return `<span class="${cls}" data-face="${f}" title="${upLabel(f)} up">${downLabel(f)}<small>down</small></span>`;
-    }).join("");
+    const done = new Set(w.guide.steps.filter((s) => s.kind === "face" && s.done).map((s) => s.target));
+    poseCube(host.querySelector(".cube"), { up: w.guide.up, target, now: w.guide.face_now, done });
     const now = w.guide.face_now;
     $("wz-orientation-text").textContent = now
       ? `now: ${upLabel(now)} up (${downLabel(now)} face down), ${num(w.guide.tilt_deg, 1)}° ${target ? "from the asked face" : "from level"}${w.guide.still ? ", still" : ", moving"}`

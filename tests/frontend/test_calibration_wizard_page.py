@@ -6,6 +6,8 @@ field sphere's coverage, then the verdict; "Accept" installs a calibration whose
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from frontend_testkit import upload, wait_job
@@ -30,22 +32,68 @@ def settings(data_dir, board):
     return load_settings(data_dir, serial_ports=(board.port_path,), lease_s=5.0)
 
 
+# Where each cube side's outward normal lies in the cube's own CSS axes (frontend/css/wizard.css).
+_SIDE_NORMALS_CSS = {
+    "+X": (1, 0, 0),
+    "-X": (-1, 0, 0),
+    "+Y": (0, 0, 1),
+    "-Y": (0, 0, -1),
+    "+Z": (0, -1, 0),
+    "-Z": (0, 1, 0),
+}
+_SIDES_BY_SCREEN_HEIGHT = """normals => {
+  const m = new DOMMatrix(getComputedStyle(document.querySelector('[data-testid=wizard-cube]')).transform);
+  const o = m.transformPoint(new DOMPoint(0, 0, 0));
+  const ys = Object.entries(normals).map(([side, [x, y, z]]) => [side, m.transformPoint(new DOMPoint(x, y, z)).y - o.y]);
+  ys.sort((a, b) => a[1] - b[1]);
+  return ys.map(([side]) => side);
+}"""
+
+
+def _open_wizard(server, make_page, board):
+    rp = make_page()
+    page = rp.page
+    page.set_default_timeout(GUARD_MS)
+    page.goto(f"{server.url}/#/live")
+    page.wait_for_function(
+        "p => [...document.querySelectorAll('#port-select option')].some(o => o.value === p)", arg=board.port_path
+    )
+    page.select_option("#port-select", board.port_path)
+    page.click("#connect-btn")
+    expect(page.locator("#st-state")).to_have_text("connected", timeout=GUARD_MS)
+    page.click("[data-testid=calibrate]")
+    expect(page.locator("[data-testid=calibration-wizard]")).to_be_visible(timeout=GUARD_MS)
+    return rp
+
+
+def test_the_cube_turns_with_the_posed_board(server, make_page, board):
+    """The cube's transform follows the bench board's pose: the side up on the screen is the
+    board's face up, the side at the bottom the face down (marked "now"), and the side the
+    wizard asks to set down is highlighted."""
+    rp = _open_wizard(server, make_page, board)
+    page = rp.page
+    top_and_bottom = lambda: (lambda s: (s[0], s[-1]))(page.evaluate(_SIDES_BY_SCREEN_HEIGHT, _SIDE_NORMALS_CSS))  # noqa: E731
+    page.wait_for_function(f"n => ({_SIDES_BY_SCREEN_HEIGHT})(n)[0] === '+Z'", arg=_SIDE_NORMALS_CSS)
+    for face, up_side, down_side in (("+x", "+X", "-X"), ("-y", "-Y", "+Y"), ("+z", "+Z", "-Z")):
+        board.board.pose(face)
+        page.wait_for_function(f"n => ({_SIDES_BY_SCREEN_HEIGHT})(n)[0] === '{up_side}'", arg=_SIDE_NORMALS_CSS)
+        assert board.board.wait_motion(timeout=GUARD_MS / 1000)
+        page.wait_for_function(f"n => ({_SIDES_BY_SCREEN_HEIGHT})(n)[0] === '{up_side}'", arg=_SIDE_NORMALS_CSS)
+        assert top_and_bottom() == (up_side, down_side)
+        expect(page.locator(f'.cube-side[data-side="{down_side}"]')).to_have_class(re.compile(r"\bnow\b"))
+    # the first face (+Z up) ticked off by itself; the next asks to set the +Z side down
+    expect(page.locator('.cube-side[data-side="+Z"]')).to_have_class(re.compile(r"\btarget\b"))
+    expect(page.locator(".cube-side.target")).to_have_count(1)
+    page.click("[data-testid=wizard-cancel]")
+    expect(page.locator("[data-testid=wizard-instruction]")).to_have_text("")
+    assert rp.outside_requests() == [] and rp.errors == []
+
+
 def test_the_wizard_calibrates_the_live_board(server, worker, make_page, board):
     with server.client() as c:
         body = upload(c, board.flash_image(timeout=120), "bench.bin")  # fused meanwhile
-        rp = make_page()
+        rp = _open_wizard(server, make_page, board)
         page = rp.page
-        page.set_default_timeout(GUARD_MS)
-        page.goto(f"{server.url}/#/live")
-        page.wait_for_function(
-            "p => [...document.querySelectorAll('#port-select option')].some(o => o.value === p)", arg=board.port_path
-        )
-        page.select_option("#port-select", board.port_path)
-        page.click("#connect-btn")
-        expect(page.locator("#st-state")).to_have_text("connected", timeout=GUARD_MS)
-        page.click("[data-testid=calibrate]")
-        wizard = page.locator("[data-testid=calibration-wizard]")
-        expect(wizard).to_be_visible(timeout=GUARD_MS)
         expect(page.locator("[data-testid=wizard-instruction]")).to_contain_text(
             "−Z face (+Z pointing up)", timeout=GUARD_MS
         )
@@ -54,8 +102,12 @@ def test_the_wizard_calibrates_the_live_board(server, worker, make_page, board):
 
         # the first face ticks off by itself (the board lies on +Z); the next finds it on the wrong face
         expect(page.locator("[data-testid=wizard-message]")).to_contain_text("wrong face: +Z is up", timeout=GUARD_MS)
-        expect(page.locator('[data-face="z_down"]')).to_have_class("face target", timeout=GUARD_MS)
-        expect(page.locator('[data-face="z_up"]')).to_have_class("face now done", timeout=GUARD_MS)
+        expect(page.locator('.cube-side[data-face="z_down"]')).to_have_class(
+            re.compile(r"\btarget\b"), timeout=GUARD_MS
+        )
+        expect(page.locator('.cube-side[data-face="z_up"]')).to_have_class(
+            re.compile(r"\bnow\b.*\bdone\b"), timeout=GUARD_MS
+        )
         expect(page.locator("[data-testid=wizard-steps] li.done")).to_have_count(1, timeout=GUARD_MS)
 
         s = do_what_is_asked(board, state)
