@@ -118,15 +118,26 @@ def csv_cells(name: str, values: np.ndarray, dtype: np.dtype) -> np.ndarray:
     return cells
 
 
+CSV_CALIBRATION_COLUMN = "calibration_id"  # last: readers that take columns by position keep theirs
+
+
 def csv_chunks(
-    data: dict[str, np.ndarray], names: list[str], dtypes: dict[str, np.dtype], rows_per_chunk: int = 5000
+    data: dict[str, np.ndarray],
+    names: list[str],
+    dtypes: dict[str, np.dtype],
+    calibration_id: int | None = None,
+    rows_per_chunk: int = 5000,
 ) -> Iterator[str]:
     """Format the columns lazily: a header, then one row per sample with utc as ISO 8601
-    beside t_s. `data`: t_s, utc_ms and `names`; `dtypes`: how each column is stored."""
-    names = [n for n in names if n != "t_s"]
+    beside t_s. `data`: t_s, utc_ms and `names`; `dtypes`: how each column is stored. The last
+    column is the calibration the recording was fused with, the same on every row: its id, or
+    empty when it was fused on the datasheet's nominal values (uncalibrated). A column, not a
+    comment line: every CSV reader reads it."""
+    names = [n for n in names if n not in ("t_s", CSV_CALIBRATION_COLUMN)]
+    calibration_cell = "" if calibration_id is None else str(int(calibration_id))
 
     def gen() -> Iterator[str]:
-        yield ",".join(["t_s", "utc", *names]) + "\n"
+        yield ",".join(["t_s", "utc", *names, CSV_CALIBRATION_COLUMN]) + "\n"
         t, utc = data["t_s"], data["utc_ms"]
         for start in range(0, t.shape[0], rows_per_chunk):
             part = slice(start, start + rows_per_chunk)
@@ -135,6 +146,7 @@ def csv_chunks(
                 csv_cells("t_s", t[part], dtypes["t_s"]),
                 iso,
                 *(csv_cells(n, data[n][part], dtypes[n]) for n in names),
+                [calibration_cell] * len(iso),
             ]
             yield "".join(",".join(row) + "\n" for row in zip(*columns))
 

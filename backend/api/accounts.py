@@ -136,6 +136,22 @@ class Fleet(BaseModel):
     n_boards: int
     n_members: int
     role: Role | None = Field(description="the caller's role in it")
+    calibration_interval_days: float = Field(
+        description="its boards' calibrations are due this long after they were installed (its own, else the service's)"
+    )
+    calibration_interval_set: bool = Field(description="false: the service's calibration_interval_days")
+
+
+class FleetPatch(BaseModel):
+    """Only the fields given change."""
+
+    model_config = ConfigDict(extra="forbid")
+
+    calibration_interval_days: float | None = Field(
+        ge=1,
+        le=3650,
+        description="days from a board's calibration to its next (1 to 3650); null: back to the service's default",
+    )
 
 
 class Member(BaseModel):
@@ -153,6 +169,12 @@ class MemberPut(BaseModel):
 @router.get("/api/fleets", response_model=list[Fleet])
 def list_fleets(app: App, actor: Caller) -> list[Fleet]:
     return [Fleet(**f) for f in accounts.list_fleets(app, actor)]
+
+
+@router.patch("/api/fleets/{fleet_id}", response_model=Fleet)
+def patch_fleet(fleet_id: SqlInt, body: FleetPatch, app: App, actor: Caller) -> Fleet:
+    """Set the fleet's calibration interval (its admins); the fleet after it."""
+    return Fleet(**accounts.set_fleet_calibration_interval(app, actor, fleet_id, body.calibration_interval_days))
 
 
 @router.get("/api/fleets/{fleet_id}/members", response_model=list[Member])

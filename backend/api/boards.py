@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Body, Query
 from pydantic import BaseModel, ConfigDict, Field, WithJsonSchema
@@ -26,6 +26,15 @@ from backend.usecases import boards, calibrations
 from backend.usecases.trips import DEFAULT_PROFILE
 
 router = APIRouter(prefix="/api/boards", tags=["boards"], responses=ERRORS)
+
+
+class StatusOut(BaseModel):
+    state: Literal["never", "due", "ok"] = Field(
+        description="never: nominal datasheet values (uncalibrated); due: older than its fleet's interval"
+    )
+    calibrated_at: str | None
+    due_at: str | None
+    interval_days: float = Field(description="its fleet's calibration interval (else the service's)")
 
 
 class Board(BaseModel):
@@ -51,6 +60,7 @@ class Board(BaseModel):
     )
     events_unreviewed: int
     trips_failed: int = Field(description="trips whose verdict is fail")
+    calibration_status: StatusOut = Field(description="calibrated, due or never, by its fleet's interval")
 
 
 class BoardPatch(BaseModel):
@@ -102,6 +112,7 @@ def _board(row: dict) -> Board:
         event_counts=event_counts(row),
         events_unreviewed=row["events_unreviewed"],
         trips_failed=row["trips_failed"],
+        calibration_status=StatusOut(**row["calibration_status"]),
     )
 
 

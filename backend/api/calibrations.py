@@ -8,7 +8,7 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Path, Query
 from pydantic import BaseModel, Field
 
-from backend.api.boards import CalibrationPut, _calibration
+from backend.api.boards import CalibrationPut, StatusOut, _calibration
 from backend.api.common import ERRORS, App, Caller, SqlInt
 from backend.usecases import calibration_history as history
 
@@ -47,15 +47,6 @@ class VersionOut(BaseModel):
     current: bool
     parts: dict[Literal["acc", "gyro", "mag"], PartOut]
     fit: FitFigures
-
-
-class StatusOut(BaseModel):
-    state: Literal["never", "due", "ok"] = Field(
-        description="never: nominal datasheet values (uncalibrated); due: older than the interval"
-    )
-    calibrated_at: str | None
-    due_at: str | None
-    interval_days: float
 
 
 class HistoryOut(BaseModel):

@@ -102,6 +102,11 @@ class LiveStatus(Message):
     flash: FlashStatus | None
     viewer: ViewerLink | None
     error: str | None
+    calibrating: bool = Field(
+        False,
+        description="a calibration wizard owns the stream: Start, Stop and Download flash are refused "
+        "(409 wizard_running) until it is cancelled or has all its parts",
+    )
 
 
 class LiveRow(Message):

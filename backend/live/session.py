@@ -411,6 +411,11 @@ class LiveSession:
         except Exception:  # a link that never opened
             return {}
 
+    @property
+    def calibrating(self) -> bool:
+        """A calibration wizard is listening to this stream: it owns it until it has its parts."""
+        return getattr(self.wizard, "state", None) == "running"
+
     def status(self) -> LiveStatus:
         stats = self.link_stats()
         stream = self.stream
@@ -435,6 +440,7 @@ class LiveSession:
             flash=FlashStatus(**self.flash.as_dict()) if self.flash else None,
             viewer=ViewerLink(**viewer) if viewer else None,
             error=self.error,
+            calibrating=self.calibrating,
         )
 
     def push_status(self, force: bool = False) -> None:

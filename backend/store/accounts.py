@@ -59,6 +59,14 @@ class SqliteAccounts(Repository):
             raise NotFound(f"no fleet {fleet_id}")
         return row
 
+    def set_fleet_calibration_interval(self, fleet_id: int, interval_days: float | None) -> dict:
+        """The fleet's calibration interval in days (None: the service's default)."""
+        self._db.execute(
+            "UPDATE fleets SET calibration_interval_days = ? WHERE id = ?",
+            [None if interval_days is None else float(interval_days), int(fleet_id)],
+        )
+        return self.get_fleet(fleet_id)
+
     def fleets(self, fleet_ids: list[int] | None = None) -> list[dict]:
         """Every fleet (or those in `fleet_ids`) with its numbers of boards and members."""
         sql = (

@@ -10,7 +10,8 @@ from backend.store.db import Repository, in_fleets, utc_now_iso
 
 _SUMMARY = """
     SELECT b.*, (SELECT f.name FROM fleets f WHERE f.id = b.fleet_id) AS fleet,
-           c.version AS calibration_version,
+           c.version AS calibration_version, c.created_at AS calibrated_at,
+           (SELECT f.calibration_interval_days FROM fleets f WHERE f.id = b.fleet_id) AS fleet_calibration_interval_days,
            (SELECT COUNT(*) FROM recordings r WHERE r.board_id = b.id) AS n_recordings,
            (SELECT COUNT(*) FROM dumps d WHERE d.board_id = b.id) AS n_dumps,
            (SELECT MAX(d.received_at) FROM dumps d WHERE d.board_id = b.id) AS last_dump_at,

@@ -37,7 +37,7 @@ def content_path(root: Path, sha256: str) -> Path:
     return root / sha256[:2] / f"{sha256}.bin"
 
 
-def _adopt(tmp_path: Path, target: Path) -> None:
+def adopt_file(tmp_path: Path, target: Path) -> None:
     """Move tmp_path to target unless identical content is already there."""
     target.parent.mkdir(parents=True, exist_ok=True)
     if target.exists():
@@ -115,7 +115,7 @@ class SqliteDumps(Repository):
         latest job, created False, nothing changed.
         """
         target = content_path(self._settings.dumps_dir, sha256)
-        _adopt(Path(tmp_path), target)
+        adopt_file(Path(tmp_path), target)
         with self._connections.transaction() as db:
             existing = self.find_by_sha(sha256)
             if existing is not None:
@@ -170,7 +170,7 @@ class SqliteDumps(Repository):
         """A refused upload: its bytes kept under rejected/ for forensics, counted per content
         and uploader's fleet (whose admins see it)."""
         target = content_path(self._settings.rejected_dir, sha256)
-        _adopt(Path(tmp_path), target)
+        adopt_file(Path(tmp_path), target)
         now = utc_now_iso()
         self._db.execute(
             "INSERT INTO rejected_uploads (sha256, fleet_id, size_bytes, first_received_at, last_received_at, "

@@ -308,7 +308,22 @@ _DUMP_PROFILE = """
 ALTER TABLE dumps ADD COLUMN transport_profile TEXT;
 """
 
-MIGRATIONS: list[str] = [_V1, _V2, _V3, _TRIPS_AND_EVENTS, _ACCOUNTS, _REJECTED_BY_FLEET, _DUMP_PROFILE]
+# 8: a fleet's calibration interval (issue 12 section 2: "a per-fleet interval"); NULL: the
+# service's calibration_interval_days.
+_FLEET_CALIBRATION_INTERVAL = """
+ALTER TABLE fleets ADD COLUMN calibration_interval_days REAL;
+"""
+
+MIGRATIONS: list[str] = [
+    _V1,
+    _V2,
+    _V3,
+    _TRIPS_AND_EVENTS,
+    _ACCOUNTS,
+    _REJECTED_BY_FLEET,
+    _DUMP_PROFILE,
+    _FLEET_CALIBRATION_INTERVAL,
+]
 
 
 def _sync_sample_columns(db: sqlite_utils.Database) -> None:

@@ -8,6 +8,7 @@ from typing import Any
 from backend.settings import Settings
 from backend.store.accounts import SqliteAccounts
 from backend.store.boards import SqliteBoards
+from backend.store.calibration_sessions import FileCalibrationSessions
 from backend.store.db import Connections, open_db
 from backend.store.dumps import SqliteDumps
 from backend.store.jobs import SqliteJobs
@@ -26,6 +27,7 @@ class SqliteStore:
         self.settings = settings
         self._connections = Connections(settings.db_path)
         self.boards = SqliteBoards(self._connections)
+        self.calibration_sessions = FileCalibrationSessions(settings)
         self.jobs = SqliteJobs(self._connections)
         self.dumps = SqliteDumps(self._connections, settings, self.jobs)
         self.recordings = SqliteRecordings(self._connections, self.boards)

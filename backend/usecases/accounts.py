@@ -21,6 +21,8 @@ from backend.permissions import ROLES, Actor, Resource, actions_of
 from backend.times import ms_to_iso
 from backend.usecases.context import App
 
+MAX_CALIBRATION_INTERVAL_DAYS = 3650.0  # ten years: past that nothing is ever due
+
 TOKEN_PREFIX = "mrec_"  # an API token starts with this, so a leaked one is easy to search for
 SIGN_IN_LINK_S = 24 * 3600.0  # a one-time sign-in link (the demo's) works this long
 # Rate limits of failed sign-ins within WINDOW_S: an account locks for the rest of the window
@@ -270,7 +272,34 @@ def list_fleets(app: App, actor: Actor) -> list[dict]:
     """The fleets the actor is a member of, each with their role there."""
     app.permissions.require(actor, "fleet.read", Resource("fleet"))
     rows = app.store.accounts.fleets(app.permissions.fleets(actor, "fleet.read"))
-    return [{**f, "role": "admin" if actor.trusted else actor.role_in(f["id"])} for f in rows]
+    return [_fleet_out(app, f, "admin" if actor.trusted else actor.role_in(f["id"])) for f in rows]
+
+
+def _fleet_out(app: App, fleet: dict, role: str | None) -> dict:
+    own = fleet.get("calibration_interval_days")
+    default = float(app.settings.calibration_interval_days)
+    return {
+        **fleet,
+        "role": role,
+        "calibration_interval_days": default if own is None else float(own),
+        "calibration_interval_set": own is not None,
+    }
+
+
+def set_fleet_calibration_interval(app: App, actor: Actor, fleet_id: int, interval_days: float | None) -> dict:
+    """A fleet's own calibration interval (None: back to the service's); its boards are due
+    that long after their calibration was installed."""
+    app.permissions.require(actor, "fleet.manage", Resource("fleet", fleet_id))
+    app.store.accounts.get_fleet(fleet_id)
+    if interval_days is not None and not 1 <= float(interval_days) <= MAX_CALIBRATION_INTERVAL_DAYS:
+        raise BadRequest(
+            f"a calibration interval is 1 to {MAX_CALIBRATION_INTERVAL_DAYS:g} days, not {interval_days:g}",
+            code="bad_interval",
+        )
+    app.store.accounts.set_fleet_calibration_interval(fleet_id, interval_days)
+    record(app, actor, "fleet.calibration_interval", fleet_id=fleet_id, interval_days=interval_days)
+    (row,) = app.store.accounts.fleets([fleet_id])
+    return _fleet_out(app, row, "admin" if actor.trusted else actor.role_in(fleet_id))
 
 
 def list_members(app: App, actor: Actor, fleet_id: int) -> list[dict]:

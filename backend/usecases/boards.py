@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from backend.errors import Invalid, NotFound
 from backend.permissions import Actor, Resource
+from backend.usecases.calibration_history import summary_status
 from backend.usecases.context import App
 from backend.usecases.trips import reevaluate_board
 
@@ -11,7 +12,8 @@ from backend.usecases.trips import reevaluate_board
 def list_boards(app: App, actor: Actor) -> list[dict]:
     """Every board with its last dump, calibration version and counts."""
     app.permissions.require(actor, "board.read", Resource("board"))
-    return app.store.boards.summaries(fleet_ids=app.permissions.fleets(actor, "board.read"))
+    rows = app.store.boards.summaries(fleet_ids=app.permissions.fleets(actor, "board.read"))
+    return [{**r, "calibration_status": summary_status(app, r)} for r in rows]
 
 
 def get_board(app: App, actor: Actor, serial: int) -> dict:
@@ -19,7 +21,7 @@ def get_board(app: App, actor: Actor, serial: int) -> dict:
     rows = app.store.boards.summaries(serial)
     if not rows:
         raise NotFound(f"no board with serial {serial}")
-    return rows[0]
+    return {**rows[0], "calibration_status": summary_status(app, rows[0])}
 
 
 def edit_board(

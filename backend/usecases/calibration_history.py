@@ -81,13 +81,25 @@ def calibration_status(current: dict | None, interval_days: float, now: datetime
     }
 
 
+def interval_days(app: App, fleet_interval_days: float | None) -> float:
+    """A fleet's calibration interval: its own, else the service's calibration_interval_days."""
+    return float(app.settings.calibration_interval_days if fleet_interval_days is None else fleet_interval_days)
+
+
+def summary_status(app: App, summary: dict) -> dict:
+    """The status of a board summary row (store.boards.summaries) by its fleet's interval."""
+    current = None if summary["calibration_id"] is None else {"created_at": summary["calibrated_at"]}
+    return calibration_status(current, interval_days(app, summary["fleet_calibration_interval_days"]))
+
+
 def calibration_history(app: App, actor: Actor, serial: int) -> dict:
-    """Every calibration version of a board, oldest first, with its fit figures and status."""
+    """Every calibration version of a board, oldest first, with its fit figures and status (due
+    by its fleet's interval)."""
     app.permissions.require(actor, "board.read", Resource("board", serial))
     board = app.store.boards.get(serial)
     current = app.store.boards.current_calibration(board["id"])
     rows = app.store.boards.calibrations(board["id"])
-    interval = float(app.settings.calibration_interval_days)
+    interval = interval_days(app, app.store.accounts.get_fleet(board["fleet_id"])["calibration_interval_days"])
     return {
         "board_serial": serial,
         "status": calibration_status(current, interval),

@@ -6,7 +6,8 @@ streaming run, which is the session's recording; `fusion.calibration.wizard.Cali
 says which part is asked for and whether the board does it. When every part is in, the whole
 run is fitted by `calibrate_segments` (the code `mrec calibrate` runs) against the board's
 current calibration, and "Accept" installs it through `install_calibration` (versioned, the
-board's dumps reprocessed, audit-logged). Cancel, an unplugged cable or a fit that fails
+board's dumps reprocessed, audit-logged) with the session's raw records kept beside it as a
+flash image (`store.calibration_sessions`), so `mrec calibrate` can fit it again. Cancel, an unplugged cable or a fit that fails
 installs nothing.
 
 Permissions: running, following and cancelling a session is `board.calibration_wizard`
@@ -51,6 +52,7 @@ class WizardRun:
         self.failure: str | None = None  # its code: unplugged | gap | fit_failed
         self.recording_id: int | None = None
         self.result: Any = None  # fusion.calibration.CalibrationResult
+        self.segment: Any = None  # the fit's input: ingest.records.Segment of the session's records
         self.verdict: dict | None = None
         self.installed: dict | None = None
         self.started_at = time.time()
@@ -109,7 +111,8 @@ class WizardRun:
         self._detach()
         try:
             self.recording_id = self._close_recording()
-            result = fit_session(self.board_serial, self.rate_hz, self._records, self._gps, self.previous)
+            self.segment = session_segment(self.board_serial, self.rate_hz, self._records, self._gps)
+            result = fit_session(self.segment, self.previous)
         except Exception as exc:  # the person sees why; nothing is installed
             log.exception("calibration wizard on board %s: the fit failed", self.board_serial)
             with self._lock:
@@ -159,17 +162,15 @@ class WizardRun:
             }
 
 
-def fit_session(board_serial: int, rate_hz: float, records: list, gps: list, previous: Any):
-    """The session's records as one segment, fitted by `calibrate_segments` (what `mrec
-    calibrate` runs on a dump): local gravity and the WMM field from its GPS fixes."""
-    from fusion.calibration import calibrate_segments
+def session_segment(board_serial: int, rate_hz: float, records: list, gps: list):
+    """The session's records (counts, as the link delivered them) and GPS fixes as one segment."""
     from ingest.records import GPS_DTYPE, SENSOR_DTYPE, Segment, Trigger
 
     if not records:
         raise ValueError("no records were received")
     sensors = np.array(records, dtype=SENSOR_DTYPE).reshape(-1)
     fixes = np.array(gps, dtype=GPS_DTYPE).reshape(-1) if gps else np.zeros(0, GPS_DTYPE)
-    segment = Segment(
+    return Segment(
         board_serial=int(board_serial),
         format_version=2,
         segment_index=0,
@@ -180,6 +181,25 @@ def fit_session(board_serial: int, rate_hz: float, records: list, gps: list, pre
         sensors=sensors,
         gps=fixes,
     )
+
+
+def session_image(segment: Any) -> bytes:
+    """The segment as the board would have written it to flash, cut after its last page: a
+    file `mrec calibrate` reads like any dump."""
+    from ingest.flash.format import ERASED_BYTE, PAGE_SIZE
+    from ingest.flash.writer import encode_image
+
+    image = encode_image([segment], segment.board_serial)
+    pages = np.frombuffer(image, np.uint8).reshape(-1, PAGE_SIZE)
+    used = np.flatnonzero((pages != ERASED_BYTE).any(axis=1))
+    return image[: (int(used[-1]) + 1) * PAGE_SIZE]
+
+
+def fit_session(segment: Any, previous: Any):
+    """The session's segment fitted by `calibrate_segments` (what `mrec calibrate` runs on a
+    dump): local gravity and the WMM field from its GPS fixes."""
+    from fusion.calibration import calibrate_segments
+
     return calibrate_segments([segment], previous=previous)
 
 
@@ -276,6 +296,7 @@ def cancel_wizard(app: App, actor: Actor, session_id: str) -> dict:
         if run.state in ("running", "fitting", "ready"):
             run.state, run.reason = "cancelled", "cancelled: nothing was installed"
             run._detach()
+    run.session.push_status(force=True)  # the stream is the board's own again: Stop is back
     return run.as_dict()
 
 
@@ -288,9 +309,11 @@ def accept_wizard(app: App, actor: Actor, session_id: str, *, reprocess: bool = 
         if run.state != "ready":
             raise Conflict(f"nothing to accept: the calibration session is {run.state}", code="wizard_not_ready")
         cal = run.result.calibration
+        session_file = app.store.calibration_sessions.keep(session_image(run.segment))
         cal.notes["source"] = {
             "kind": "calibration wizard",
             "live_recording_id": run.recording_id,
+            "session_file": session_file,  # `mrec calibrate DATA_DIR/session_file` fits it again
             "records": len(run._records),
             "rate_hz": run.rate_hz,
             "steps": [s.as_dict() for s in run.guide.steps],

@@ -101,10 +101,20 @@ def disconnect_board(app: App, actor: Actor, session_id: str) -> None:
     app.live.disconnect(session_id)
 
 
+def _not_while_calibrating(session: Any, what: str) -> None:
+    """The calibration wizard's session is the stream's recording: ending or restarting it
+    would cut the session short, so it is refused until the wizard is cancelled or done."""
+    if session.calibrating:
+        raise Conflict(
+            f"a calibration session owns the stream: cancel the calibration before you {what}", code="wizard_running"
+        )
+
+
 def start_stream(app: App, actor: Actor, session_id: str, rate_hz: float) -> Any:
     """Stream at rate_hz (a new recording); the session's status."""
     app.permissions.require(actor, "live.control", Resource("live_session", session_id))
     session = app.live.get(session_id)
+    _not_while_calibrating(session, "start a new stream")
     session.start_stream(rate_hz, actor=actor)
     return session.status()
 
@@ -112,6 +122,7 @@ def start_stream(app: App, actor: Actor, session_id: str, rate_hz: float) -> Any
 def stop_stream(app: App, actor: Actor, session_id: str) -> Any:
     app.permissions.require(actor, "live.control", Resource("live_session", session_id))
     session = app.live.get(session_id)
+    _not_while_calibrating(session, "stop the stream")
     session.stop_stream()
     return session.status()
 
@@ -121,6 +132,7 @@ def start_flash_download(app: App, actor: Actor, session_id: str) -> Any:
     after a failure, it resumes where it stopped. The session's status."""
     app.permissions.require(actor, "board.download_flash", Resource("live_session", session_id))
     session = app.live.get(session_id)
+    _not_while_calibrating(session, "read the chip")
     session.start_flash_download(actor=actor)  # the download asks again, for the board it finds
     return session.status()
 

@@ -143,8 +143,8 @@ def export_gpx(app: App, actor: Actor, recording_id: int) -> str:
 def export_csv(app: App, actor: Actor, recording_id: int, fields: list[str] | None = None) -> Iterator[str]:
     """Every sample as CSV text chunks (read now, formatted lazily)."""
     app.permissions.require(actor, "recording.read", Resource("recording", recording_id))
-    _, names, data = _every_sample(app, recording_id, fields)
-    return exports.csv_chunks(data, names, COLUMN_DTYPES)
+    rec, names, data = _every_sample(app, recording_id, fields)
+    return exports.csv_chunks(data, names, COLUMN_DTYPES, rec.get("calibration_id"))
 
 
 def _every_sample(app: App, recording_id: int, fields: list[str] | None) -> tuple[dict, list[str], dict]:

@@ -377,9 +377,11 @@ export function mount(el) {
     const flashRunning = Boolean(s?.flash) && s.flash.state === "running";
     $("connect-btn").disabled = Boolean(s) && s.state !== "closed";
     $("disconnect-btn").disabled = !s || s.state === "closed";
-    $("start-btn").disabled = !connected || s.streaming || flashRunning;
-    $("stop-btn").disabled = !connected || !s.streaming;
-    $("flash-btn").disabled = !connected || flashRunning;
+    const calibrating = Boolean(s?.calibrating); // the wizard owns the stream: its session is the recording
+    $("start-btn").disabled = !connected || s.streaming || flashRunning || calibrating;
+    $("stop-btn").disabled = !connected || !s.streaming || calibrating;
+    $("stop-btn").title = calibrating ? "The calibration owns the stream: cancel the calibration to stop it" : "";
+    $("flash-btn").disabled = !connected || flashRunning || calibrating;
     $("calibrate-btn").disabled = !connected || flashRunning;
     $("st-dot").className = "dot " + (!s ? "dot-off" : s.state === "connected" ? "dot-on" : s.state === "unplugged" ? "dot-warn" : "dot-off");
     $("st-state").textContent = !s ? "not connected" : s.state === "unplugged" ? "unplugged — waiting for the board" : s.state;

@@ -88,6 +88,26 @@ export interface paths {
         patch?: never;
         trace?: never;
     };
+    "/api/fleets/{fleet_id}": {
+        parameters: {
+            query?: never;
+            header?: never;
+            path?: never;
+            cookie?: never;
+        };
+        get?: never;
+        put?: never;
+        post?: never;
+        delete?: never;
+        options?: never;
+        head?: never;
+        /**
+         * Patch Fleet
+         * @description Set the fleet's calibration interval (its admins); the fleet after it.
+         */
+        patch: operations["patch_fleet_api_fleets__fleet_id__patch"];
+        trace?: never;
+    };
     "/api/fleets/{fleet_id}/members": {
         parameters: {
             query?: never;
@@ -1282,6 +1302,8 @@ export interface components {
              * @description trips whose verdict is fail
              */
             trips_failed: number;
+            /** @description calibrated, due or never, by its fleet's interval */
+            calibration_status: components["schemas"]["StatusOut"];
         };
         /** BoardIdentity */
         BoardIdentity: {
@@ -1891,6 +1913,27 @@ export interface components {
              * @description the caller's role in it
              */
             role: ("viewer" | "operator" | "admin") | null;
+            /**
+             * Calibration Interval Days
+             * @description its boards' calibrations are due this long after they were installed (its own, else the service's)
+             */
+            calibration_interval_days: number;
+            /**
+             * Calibration Interval Set
+             * @description false: the service's calibration_interval_days
+             */
+            calibration_interval_set: boolean;
+        };
+        /**
+         * FleetPatch
+         * @description Only the fields given change.
+         */
+        FleetPatch: {
+            /**
+             * Calibration Interval Days
+             * @description days from a board's calibration to its next (1 to 3650); null: back to the service's default
+             */
+            calibration_interval_days: number | null;
         };
         /** FleetRole */
         FleetRole: {
@@ -2167,6 +2210,12 @@ export interface components {
             viewer: components["schemas"]["ViewerLink"] | null;
             /** Error */
             error: string | null;
+            /**
+             * Calibrating
+             * @description a calibration wizard owns the stream: Start, Stop and Download flash are refused (409 wizard_running) until it is cancelled or has all its parts
+             * @default false
+             */
+            calibrating: boolean;
         };
         /** Me */
         Me: {
@@ -2659,7 +2708,7 @@ export interface components {
         StatusOut: {
             /**
              * State
-             * @description never: nominal datasheet values (uncalibrated); due: older than the interval
+             * @description never: nominal datasheet values (uncalibrated); due: older than its fleet's interval
              * @enum {string}
              */
             state: "never" | "due" | "ok";
@@ -2667,7 +2716,10 @@ export interface components {
             calibrated_at: string | null;
             /** Due At */
             due_at: string | null;
-            /** Interval Days */
+            /**
+             * Interval Days
+             * @description its fleet's calibration interval (else the service's)
+             */
             interval_days: number;
         };
         /** StopOut */
@@ -3584,6 +3636,95 @@ export interface operations {
                 };
                 content: {
                     "application/json": components["schemas"]["Fleet"][];
+                };
+            };
+            /** @description Bad Request */
+            400: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unauthorized */
+            401: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Forbidden */
+            403: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Not Found */
+            404: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Conflict */
+            409: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Unprocessable Entity */
+            422: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+            /** @description Too Many Requests */
+            429: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["ErrorResponse"];
+                };
+            };
+        };
+    };
+    patch_fleet_api_fleets__fleet_id__patch: {
+        parameters: {
+            query?: never;
+            header?: never;
+            path: {
+                fleet_id: number;
+            };
+            cookie?: never;
+        };
+        requestBody: {
+            content: {
+                "application/json": components["schemas"]["FleetPatch"];
+            };
+        };
+        responses: {
+            /** @description Successful Response */
+            200: {
+                headers: {
+                    [name: string]: unknown;
+                };
+                content: {
+                    "application/json": components["schemas"]["Fleet"];
                 };
             };
             /** @description Bad Request */

@@ -140,6 +140,7 @@ ROUTE_BODIES = {
     ("PUT", "/api/events/{event_id}/review"): {"reviewed": True, "note": ""},
     ("POST", "/api/session"): {"name": "admin", "password": "not the password"},
     ("PUT", "/api/fleets/{fleet_id}/members/{name}"): {"role": "viewer"},
+    ("PATCH", "/api/fleets/{fleet_id}"): {"calibration_interval_days": 180},
     ("POST", "/api/tokens"): {"fleet_id": 1, "name": "station", "role": "viewer"},
     ("POST", "/api/shares"): {"kind": "recording", "target_id": 1},
 }

@@ -65,3 +65,51 @@ def test_a_calibration_is_due_after_its_interval():
     due = calibration_status(row, 365, now=made + timedelta(days=365))
     assert due["state"] == "due" and due["due_at"] == "2026-01-10T00:00:00Z"
     assert calibration_status(None, 365)["state"] == "never"
+
+
+def test_each_fleet_sets_its_own_interval_and_its_boards_are_flagged_by_it(client, settings):
+    """Issue 12.2: a per-fleet interval (an admin's PATCH /api/fleets/{id}); the board list and
+    the history flag a board due by its fleet's interval, or never calibrated."""
+    import sqlite3
+
+    calibrated, never = 4601, 4602
+    for serial in (calibrated, never):
+        assert upload(client, make_dump(serial=serial), f"b{serial}.bin").status_code in (200, 201)
+    assert client.put(
+        f"/api/boards/{calibrated}/calibration", json=_calibration(calibrated, 1.001, 0.0, 0.5)
+    ).is_success
+    made = datetime.now(UTC).replace(microsecond=0) - timedelta(days=60)
+    made_iso = made.isoformat().replace("+00:00", "Z")
+    with sqlite3.connect(settings.db_path) as db:  # installed 60 days ago
+        db.execute(
+            "UPDATE calibrations SET created_at = ? WHERE board_id = (SELECT id FROM boards WHERE serial = ?)",
+            [made_iso, calibrated],
+        )
+
+    def status(serial: int) -> dict:
+        (board,) = [b for b in client.get("/api/boards").json() if b["serial"] == serial]
+        assert board["calibration_status"] == client.get(f"/api/boards/{serial}").json()["calibration_status"]
+        history = client.get(f"/api/boards/{serial}/calibration-history").json()["status"]
+        assert history == board["calibration_status"]
+        return history
+
+    (fleet,) = [f for f in client.get("/api/fleets").json() if f["id"] == 1]
+    assert fleet["calibration_interval_days"] == 365 and fleet["calibration_interval_set"] is False
+    assert status(calibrated)["state"] == "ok" and status(never)["state"] == "never"
+
+    r = client.patch("/api/fleets/1", json={"calibration_interval_days": 30})
+    assert r.status_code == 200, r.text
+    assert r.json()["calibration_interval_days"] == 30 and r.json()["calibration_interval_set"] is True
+    s = status(calibrated)
+    assert s["state"] == "due" and s["interval_days"] == 30
+    assert s["due_at"] == (made + timedelta(days=30)).isoformat().replace("+00:00", "Z")
+    assert status(never)["state"] == "never"
+
+    r = client.patch("/api/fleets/1", json={"calibration_interval_days": 90})
+    assert r.status_code == 200 and status(calibrated)["state"] == "ok"
+    r = client.patch("/api/fleets/1", json={"calibration_interval_days": None})
+    assert r.status_code == 200 and r.json()["calibration_interval_set"] is False
+    assert status(calibrated)["interval_days"] == 365
+    for bad in (0, -5, 4000, "soon"):
+        assert client.patch("/api/fleets/1", json={"calibration_interval_days": bad}).status_code == 422
+    assert client.patch("/api/fleets/1", json={}).status_code == 422

@@ -56,7 +56,7 @@ def test_ingest_files_then_export(tmp_path, data_dir):
     )
     assert r.returncode == 0, r.stderr
     rows = list(csv.reader(io.StringIO(out.read_text())))
-    assert rows[0] == ["t_s", "utc", "roll_deg", "speed_mps"] and len(rows) == 301
+    assert rows[0] == ["t_s", "utc", "roll_deg", "speed_mps", "calibration_id"] and len(rows) == 301
     r = run_here("export", "2", "--format", "geojson", "--data-dir", str(data_dir))
     assert r.exit_code == 0 and json.loads(r.stdout)["type"] == "FeatureCollection"
     r = run_here("export", "2", "--format", "gpx", "--data-dir", str(data_dir))

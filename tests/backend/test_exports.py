@@ -51,7 +51,8 @@ def test_csv_column_types_are_the_same_in_every_recording(client, recs):
     types = []
     for rec in recs:
         table = _csv(client, rec["id"])
-        floats = [c for c in table.columns if c not in ("utc", "utc_ms")]
+        assert table.columns[-1] == "calibration_id" and table["calibration_id"].isna().all()  # uncalibrated
+        floats = [c for c in table.columns if c not in ("utc", "utc_ms", "calibration_id")]
         assert set(floats) == set(FUSED_COLUMNS) - {"utc_ms"}
         types.append({c: str(table[c].dtype) for c in table.columns})
         assert {types[-1][c] for c in floats} == {"float64"}, types[-1]
@@ -155,7 +156,9 @@ def _marks(client, rec_id: int) -> dict:
     gpx = ET.fromstring(client.get(f"/api/recordings/{rec_id}/export.gpx").content)
     props = client.get(f"/api/recordings/{rec_id}/track.geojson").json()["features"][0]["properties"]
     meta = pq.read_schema(io.BytesIO(client.get(f"/api/recordings/{rec_id}/export.parquet").content)).metadata
+    csv_ids = _csv(client, rec_id)["calibration_id"]
     return {
+        "csv": None if csv_ids.isna().all() else sorted(set(csv_ids.astype(int))),
         "gpx": gpx.find(".//gpx:trk/gpx:desc", GPX_NS).text,
         "geojson": (props["calibrated"], props["calibration_id"], props["calibration"]),
         "parquet": meta[b"mrec.calibration"].decode(),
@@ -170,6 +173,7 @@ def test_uncalibrated_data_is_marked_in_every_export_and_a_calibration_replaces_
 
     rec_id = recs[0]["id"]
     before = _marks(client, rec_id)
+    assert before["csv"] is None  # its calibration_id column empty on every row
     assert before["gpx"].startswith("uncalibrated") and before["parquet"].startswith("uncalibrated")
     assert before["geojson"][:2] == (False, None) and before["geojson"][2].startswith("uncalibrated")
 
@@ -180,6 +184,7 @@ def test_uncalibrated_data_is_marked_in_every_export_and_a_calibration_replaces_
     cid = rec["calibration_id"]
     assert cid is not None
     assert _marks(client, rec["id"]) == {
+        "csv": [cid],
         "gpx": f"calibration {cid}",
         "geojson": (True, cid, f"calibration {cid}"),
         "parquet": f"calibration {cid}",

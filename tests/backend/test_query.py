@@ -179,7 +179,7 @@ def test_export_csv(client, fused):
     assert len(body) == rec["n_samples"] == 300
     assert body[0][1].endswith("Z")
     some = client.get(f"/api/recordings/{rec['id']}/export.csv", params={"fields": "roll_deg"}).text.splitlines()
-    assert some[0] == "t_s,utc,roll_deg" and len(some) == 301
+    assert some[0] == "t_s,utc,roll_deg,calibration_id" and len(some) == 301
 
 
 def test_export_gpx(client, fused):

@@ -69,7 +69,7 @@ def _open_wizard(server, make_page, board):
 def test_the_cube_turns_with_the_posed_board(server, make_page, board):
     """The cube's transform follows the bench board's pose: the side up on the screen is the
     board's face up, the side at the bottom the face down (marked "now"), and the side the
-    wizard asks to set down is highlighted."""
+    wizard asks to set down is highlighted. Stop is disabled while the wizard runs."""
     rp = _open_wizard(server, make_page, board)
     page = rp.page
     top_and_bottom = lambda: (lambda s: (s[0], s[-1]))(page.evaluate(_SIDES_BY_SCREEN_HEIGHT, _SIDE_NORMALS_CSS))  # noqa: E731
@@ -84,8 +84,14 @@ def test_the_cube_turns_with_the_posed_board(server, make_page, board):
     # the first face (+Z up) ticked off by itself; the next asks to set the +Z side down
     expect(page.locator('.cube-side[data-side="+Z"]')).to_have_class(re.compile(r"\btarget\b"))
     expect(page.locator(".cube-side.target")).to_have_count(1)
+    # the wizard owns the stream: Stop (and Start, Download flash) wait until it is cancelled
+    expect(page.locator("[data-testid=stop]")).to_be_disabled()
+    expect(page.locator("[data-testid=stop]")).to_have_attribute("title", re.compile("cancel the calibration"))
     page.click("[data-testid=wizard-cancel]")
     expect(page.locator("[data-testid=wizard-instruction]")).to_have_text("")
+    expect(page.locator("[data-testid=stop]")).to_be_enabled()
+    page.click("[data-testid=stop]")
+    expect(page.locator("#st-rate")).to_have_text("stopped")
     assert rp.outside_requests() == [] and rp.errors == []
 
 

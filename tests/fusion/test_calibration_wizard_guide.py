@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from backend.usecases.calibration_wizard import fit_session
+from backend.usecases.calibration_wizard import fit_session, session_segment
 from fusion.calibration import Calibration
 from fusion.calibration.wizard import CalibrationGuide
 from ingest import hardware
@@ -66,7 +66,8 @@ class Bench:
             self.until(lambda index=index: self.guide.steps[index].done, limit_s=90.0)
 
     def fit(self):
-        return fit_session(self.board.board_serial, RATE_HZ, self.records, self.gps, Calibration.identity())
+        segment = session_segment(self.board.board_serial, RATE_HZ, self.records, self.gps)
+        return fit_session(segment, Calibration.identity())
 
 
 @pytest.mark.parametrize(

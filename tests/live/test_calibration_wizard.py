@@ -7,6 +7,11 @@ get their message; cancel and an unplug mid-session install nothing."""
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 from live_testkit import wait_until
@@ -53,7 +58,10 @@ def _calibration_version(client) -> int | None:
     return client.get(f"/api/boards/{WIZARD_SERIAL}").json().get("calibration_version")
 
 
-def test_a_whole_session_fits_the_true_j_and_installs_it(client, board, worker):
+MREC = Path(sys.executable).with_name("mrec")
+
+
+def test_a_whole_session_fits_the_true_j_and_installs_it(client, board, worker, data_dir, tmp_path):
     image = board.flash_image(timeout=120)
     up = client.post("/api/dumps", files={"file": ("bench.bin", image, "application/octet-stream")})
     assert up.status_code == 201, up.text
@@ -82,7 +90,21 @@ def test_a_whole_session_fits_the_true_j_and_installs_it(client, board, worker):
     assert _calibration_version(client) == 1
     cal = client.get(f"/api/boards/{WIZARD_SERIAL}/calibration").json()
     assert np.abs(np.array(cal["calibration"]["acc"]["J"]) - true_j).max() < 2e-3
-    assert cal["calibration"]["notes"]["source"]["live_recording_id"] == s["recording_id"]
+    source = cal["calibration"]["notes"]["source"]
+    assert source["live_recording_id"] == s["recording_id"]
+    # the session's raw records are kept: `mrec calibrate` fits them again to the installed J
+    session_file = data_dir / source["session_file"]
+    assert session_file.is_file() and session_file.is_relative_to(data_dir / "calibration_sessions")
+    out = tmp_path / "refit.json"
+    run = subprocess.run(
+        [str(MREC), "calibrate", str(session_file), "--out", str(out)], capture_output=True, text=True, timeout=600
+    )
+    assert run.returncode == 0, run.stderr
+    refit = json.loads(out.read_text())
+    assert refit["board_serial"] == WIZARD_SERIAL
+    for part in ("acc", "gyro", "mag"):
+        np.testing.assert_allclose(refit[part]["J"], cal["calibration"][part]["J"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(refit["acc"]["E"], cal["calibration"]["acc"]["E"], rtol=0, atol=1e-12)
     job = wait_until(
         lambda: (lambda j: j if j["state"] in ("done", "failed") else None)(
             client.get(f"/api/jobs/{installed['job_ids'][0]}").json()
@@ -156,3 +178,32 @@ def test_no_session_is_404_and_a_second_start_is_409(client, board):
     assert client.post(f"/api/live/sessions/{sid}/calibration/accept").status_code == 409
     client.delete(f"/api/live/sessions/{sid}/calibration")
     assert client.get("/api/live/sessions/nope/calibration").status_code == 404
+
+
+def test_the_wizard_owns_its_stream_until_it_is_cancelled(client, board):
+    """Stop, Start and a flash download would end the session's recording mid-calibration:
+    each is refused (409 wizard_running) while the wizard runs, and allowed again after Cancel."""
+    sid, _ = _start(client, board)
+    state = _state(client, sid)
+    wait_until(lambda: state()["samples"] > 5, "records arriving")
+    status = client.get(f"/api/live/sessions/{sid}").json()
+    assert status["calibrating"] and status["streaming"]
+    recording_id = status["recording_id"]
+    for method, path, body in (
+        ("DELETE", "stream", None),
+        ("POST", "stream", {"rate_hz": 50}),
+        ("POST", "flash", None),
+    ):
+        r = client.request(method, f"/api/live/sessions/{sid}/{path}", json=body)
+        assert r.status_code == 409, (method, path, r.text)
+        assert r.json()["error"]["code"] == "wizard_running"
+        assert "cancel the calibration" in r.json()["error"]["message"]
+    s = state()
+    assert s["state"] == "running"
+    status = client.get(f"/api/live/sessions/{sid}").json()
+    assert status["streaming"] and status["recording_id"] == recording_id, "the session's recording goes on"
+    assert client.delete(f"/api/live/sessions/{sid}/calibration").json()["state"] == "cancelled"
+    assert client.get(f"/api/live/sessions/{sid}").json()["calibrating"] is False
+    r = client.delete(f"/api/live/sessions/{sid}/stream")
+    assert r.status_code == 200, r.text
+    assert r.json()["streaming"] is False and r.json()["calibrating"] is False
