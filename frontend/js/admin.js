@@ -35,10 +35,16 @@ export async function mount(el) {
 
   async function renderMembers() {
     const body = el.querySelector("#members .body");
+    const intervals = new Map((await api.fleets()).map((f) => [f.id, f]));
     const parts = await Promise.all(
       fleets.map(async (f) => {
         const members = await api.members(f.id);
-        return `<h3>${esc(f.name)}</h3><table class="data" data-fleet="${f.id}"><thead><tr><th>User</th><th>Role</th><th></th></tr></thead>
+        const own = intervals.get(f.id);
+        const days = own ? Math.round(own.calibration_interval_days) : 365;
+        const interval = `<form class="inline-form" data-interval="${f.id}" data-testid="calibration-interval">
+            <label>Calibration due every <input name="days" type="number" min="1" max="3650" step="1" required value="${days}"> days</label>
+            <button type="submit">Save</button>${own?.calibration_interval_set ? `<button type="button" data-default>Use the default</button>` : `<span class="muted">(the default)</span>`}</form>`;
+        return `<h3>${esc(f.name)}</h3>${interval}<table class="data" data-fleet="${f.id}"><thead><tr><th>User</th><th>Role</th><th></th></tr></thead>
           <tbody>${members
             .map(
               (m) => `<tr data-name="${esc(m.name)}"><td>${esc(m.name)}</td>
@@ -67,6 +73,14 @@ export async function mount(el) {
         select.addEventListener("change", () => act(api.setMember(fleetId, name, /** @type {any} */ (select.value))));
         tr.querySelector("[data-remove]").addEventListener("click", () => act(api.removeMember(fleetId, name)));
       });
+    });
+    body.querySelectorAll("form[data-interval]").forEach((form) => {
+      const fleetId = Number(/** @type {HTMLElement} */ (form).dataset.interval);
+      form.addEventListener("submit", (e) => {
+        e.preventDefault();
+        act(api.setCalibrationInterval(fleetId, Number(new FormData(/** @type {HTMLFormElement} */ (form)).get("days"))));
+      });
+      form.querySelector("[data-default]")?.addEventListener("click", () => act(api.setCalibrationInterval(fleetId, null)));
     });
     body.querySelectorAll("form[data-add]").forEach((form) =>
       form.addEventListener("submit", (e) => {

@@ -118,6 +118,10 @@ export const api = {
   /** The fleets one is a member of, with one's role. @returns {Promise<Fleet[]>} */
   fleets: () => ok(client.GET("/api/fleets")),
 
+  /** A fleet's calibration interval in days (null: the service's default). @param {number} fleetId @param {number | null} days @returns {Promise<Fleet>} */
+  setCalibrationInterval: (fleetId, days) =>
+    ok(client.PATCH("/api/fleets/{fleet_id}", { params: { path: { fleet_id: fleetId } }, body: { calibration_interval_days: days } })),
+
   /** @param {number} fleetId @returns {Promise<Member[]>} */
   members: (fleetId) => ok(client.GET("/api/fleets/{fleet_id}/members", { params: { path: { fleet_id: fleetId } } })),
 

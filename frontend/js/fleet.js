@@ -35,7 +35,11 @@ export function boardLabel(b) {
 /** @param {Board} b */
 function calibrationBadge(b) {
   const v = b.calibration_version;
-  if (v != null) return `<span class="badge ok" title="per-board calibration in use">calibrated v${esc(v)}</span>`;
+  const st = b.calibration_status;
+  if (v != null && st.state === "due") {
+    return `<span class="badge warn" data-testid="calibration-due" title="installed ${esc(st.calibrated_at)}; its fleet calibrates every ${esc(Math.round(st.interval_days))} days">calibration due (v${esc(v)})</span>`;
+  }
+  if (v != null) return `<span class="badge ok" title="per-board calibration in use; due ${esc(st.due_at)}">calibrated v${esc(v)}</span>`;
   return `<span class="badge warn" title="nominal datasheet scale factors; quadrature errors not compensated">nominal (not calibrated)</span>`;
 }
 

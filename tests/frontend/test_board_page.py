@@ -76,3 +76,50 @@ def test_board_page_history_install_compare_roll_back(server, worker, make_page,
         page.goto(f"{server.url}/#/boards/999")
         page.wait_for_selector("text=No board 999")
         assert rp.outside_requests() == [] and rp.errors == []
+
+
+def test_an_admin_sets_the_fleets_calibration_interval_and_its_boards_are_flagged(
+    server, make_page, dump_image, settings
+):
+    """Issue 12.2: the admin page sets the fleet's interval; the fleet list and the board page
+    flag a board whose calibration is older than it."""
+    import re
+    import sqlite3
+    from datetime import UTC, datetime, timedelta
+
+    from playwright.sync_api import expect
+
+    with server.client() as c:
+        serial = upload(c, dump_image, "board.bin")["dump"]["board_serial"]
+        assert c.put(f"/api/boards/{serial}/calibration", json=_calibration(serial, 1.002, 0.04)).is_success
+    made = (datetime.now(UTC) - timedelta(days=60)).isoformat().replace("+00:00", "Z")
+    with sqlite3.connect(settings.db_path) as db:  # installed 60 days ago
+        db.execute("UPDATE calibrations SET created_at = ?", [made])
+    rp = make_page()
+    page = rp.page
+    page.goto(f"{server.url}/#/")
+    row = page.locator(f'#boards-table tr[data-board="{serial}"]')
+    expect(row).to_contain_text("calibrated v1")
+    expect(row.locator("[data-testid=calibration-due]")).to_have_count(0)
+
+    page.goto(f"{server.url}/#/admin")
+    form = page.locator('[data-testid=calibration-interval][data-interval="1"]')
+    expect(form.locator("input[name=days]")).to_have_value("365")
+    form.locator("input[name=days]").fill("30")
+    form.locator("button[type=submit]").click()
+    expect(form.locator("[data-default]")).to_be_visible()  # the fleet's own now
+    expect(page.locator('[data-testid=calibration-interval][data-interval="1"] input[name=days]')).to_have_value("30")
+
+    page.goto(f"{server.url}/#/")
+    expect(row.locator("[data-testid=calibration-due]")).to_have_text("calibration due (v1)")
+    expect(row.locator("[data-testid=calibration-due]")).to_have_attribute("title", re.compile("every 30 days"))
+    page.goto(f"{server.url}/#/boards/{serial}")
+    expect(page.locator("[data-testid=calibration-status]")).to_have_text("calibration due")
+
+    page.goto(f"{server.url}/#/admin")
+    page.locator('[data-testid=calibration-interval][data-interval="1"] [data-default]').click()
+    expect(page.locator('[data-testid=calibration-interval][data-interval="1"] input[name=days]')).to_have_value("365")
+    page.goto(f"{server.url}/#/")
+    expect(row).to_contain_text("calibrated v1")
+    expect(row.locator("[data-testid=calibration-due]")).to_have_count(0)
+    assert rp.outside_requests() == [] and rp.errors == []
