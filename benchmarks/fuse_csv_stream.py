@@ -1,10 +1,11 @@
-"""`mrec fuse --csv` on growing files: rows per second and peak memory of the chunked forward-only
-path (`--forward-only`, fusion.chunked) and, for comparison, of the whole-file smoothed path.
+"""`mrec fuse --csv` on growing files: rows per second and peak memory of its two paths, both read
+in chunks: forward only (`--forward-only`, fusion.chunked) and smoothed, the default (the batch
+path in overlapping windows, fusion.windowed).
 
 Each run is a child process (the real CLI) that reports its own peak resident memory
 (getrusage ru_maxrss) as it exits; the input is a level board at 100 Hz with magnetometer,
 static pressure and 1 Hz GPS fixes (tests/fusion/test_chunked.py writes it).
-Run: .venv/bin/python benchmarks/fuse_csv_stream.py [--rows 100000 200000 1000000] [--smoothed 100000 200000]
+Run: .venv/bin/python benchmarks/fuse_csv_stream.py [--rows 100000 300000 1000000] [--smoothed 100000 300000 1000000]
 Results: docs/benchmarks/fusion.md ("mrec fuse --csv in chunks").
 """
 
@@ -40,8 +41,8 @@ def run(src: Path, out: Path, forward_only: bool) -> tuple[float, float]:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--rows", type=int, nargs="+", default=[100_000, 200_000, 500_000, 1_000_000])
-    ap.add_argument("--smoothed", type=int, nargs="*", default=[100_000, 200_000])
+    ap.add_argument("--rows", type=int, nargs="+", default=[100_000, 300_000, 1_000_000])
+    ap.add_argument("--smoothed", type=int, nargs="*", default=[100_000, 300_000, 1_000_000])
     a = ap.parse_args()
     print(
         f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.processor() or platform.machine()}, "
@@ -50,10 +51,14 @@ def main() -> None:
     print("| path | rows | wall s | rows/s | peak MB |")
     print("|---|---:|---:|---:|---:|")
     with tempfile.TemporaryDirectory(prefix="mrec-fuse-csv-") as tmp:
+        # the first run after a change to fusion/ compiles the filter (hundreds of MB for a moment)
+        warm_src, warm_out = Path(tmp) / "warm.csv", Path(tmp) / "warm-result.csv"
+        write_level_board_csv(warm_src, 1_000)
+        run(warm_src, warm_out, True)
         for rows in sorted(set(a.rows) | set(a.smoothed)):
             src, out = Path(tmp) / "samples.csv", Path(tmp) / "result.csv"
             write_level_board_csv(src, rows)
-            for forward_only, name in ((True, "chunked, --forward-only"), (False, "whole file, smoothed")):
+            for forward_only, name in ((True, "chunked, --forward-only"), (False, "windowed, smoothed (default)")):
                 if (forward_only and rows not in a.rows) or (not forward_only and rows not in a.smoothed):
                     continue
                 wall, peak_mb = run(src, out, forward_only)

@@ -98,6 +98,7 @@ STATE_DTYPE = np.dtype(
         ("rest_acc", "f8", (3,)),  # the rest detector's low-passed gyro (rad/s), acc (g)
         ("rest_s", "f8"),  # how long the detector has been quiet
         ("clock_s", "f8"),  # time since the first sample
+        ("t_last_s", "f8"),  # time of the last sample (forward, forward_frame: a later call goes on from it)
         ("fix_t_s", "f8"),
         ("fix_speed_mps", "f8"),
         ("fix_dspeed_mps2", "f8"),  # the last GPS fix
@@ -973,7 +974,8 @@ def filter_step(st, P, w, y, mag, gps_speed, speed_is_ground, mref, dt, prm, wor
 def forward(t, gyro, y, mag, gps_speed, ground, mref, prm, xs, ps, ns, phs, psi_pred, ph_pred, flags, qgs, st, P, work):
     """Batch forward pass: filter_step over every sample, storing what the smoother needs.
 
-    st, P, work: a fresh `new_state()` (compiled code allocates nothing).
+    st, P, work: a fresh `new_state()` (compiled code allocates nothing), or what an earlier call
+    left (fusion.windowed goes on over a file's next chunk: the first dt is from its t_last_s).
     """
     s = st[0]
     p = prm[0]
@@ -981,7 +983,7 @@ def forward(t, gyro, y, mag, gps_speed, ground, mref, prm, xs, ps, ns, phs, psi_
     x = s.x
     nsamp = t.shape[0]
     for k in range(nsamp):
-        dt = t[k] - t[k - 1] if k > 0 else 0.0
+        dt = t[k] - t[k - 1] if k > 0 else t[0] - s.t_last_s  # a fresh state ignores its first dt
         f = _step(s, P, gyro[k], y[k], mag[k], gps_speed[k], ground[k], mref[k], dt, p, wk)
         flags[k] = f
         for i in range(6):
@@ -995,6 +997,8 @@ def forward(t, gyro, y, mag, gps_speed, ground, mref, prm, xs, ps, ns, phs, psi_
         ph_pred[k] = s.heading_var_pred
         for i in range(4):
             qgs[k, i] = s.q_inertial[i]
+    if nsamp > 0:
+        s.t_last_s = t[nsamp - 1]
 
 
 @jit
@@ -1008,10 +1012,12 @@ def forward_frame(t, gyro, y, mag, gps_speed, ground, mref, prm, flags, qgs, st,
     p = prm[0]
     wk = work[0]
     for k in range(t.shape[0]):
-        dt = t[k] - t[k - 1] if k > 0 else 0.0
+        dt = t[k] - t[k - 1] if k > 0 else t[0] - s.t_last_s  # a fresh state ignores its first dt
         flags[k] = _step(s, P, gyro[k], y[k], mag[k], gps_speed[k], ground[k], mref[k], dt, p, wk)
         for i in range(4):
             qgs[k, i] = s.q_inertial[i]
+    if t.shape[0] > 0:
+        s.t_last_s = t[t.shape[0] - 1]
 
 
 def forward_arrays(n: int):

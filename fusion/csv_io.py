@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from fusion.samples import Samples
+from fusion.samples import Samples, concat_samples
 
 REQUIRED = ("t_s", "gyro_x_rps", "gyro_y_rps", "gyro_z_rps", "acc_x_mps2", "acc_y_mps2", "acc_z_mps2")
 OPTIONAL = (
@@ -67,15 +67,7 @@ CHUNK_ROWS = 65_536
 
 def read_samples_csv(source: str | Path | io.TextIOBase) -> Samples:
     """The whole file as one Samples (the chunks of `iter_sample_chunks` joined)."""
-    chunks = list(iter_sample_chunks(source))
-    if len(chunks) == 1:
-        return chunks[0]
-    return Samples(
-        **{
-            f: (None if getattr(chunks[0], f) is None else np.concatenate([getattr(c, f) for c in chunks]))
-            for f in chunks[0].__dataclass_fields__
-        }
-    )
+    return concat_samples(list(iter_sample_chunks(source)))
 
 
 def iter_sample_chunks(source: str | Path | io.TextIOBase, rows: int = CHUNK_ROWS) -> Iterator[Samples]:

@@ -252,23 +252,125 @@ def estimate(
             *new_state(),
         )
         prm = prm2
-        xs, ps = out["xs"], out["ps"]
-        psi = np.zeros(n)
-        ph = np.zeros(n)
-        smooth(
-            t,
-            held_gyro(gyro),
-            prm,
-            xs,
-            ps,
-            out["ns"],
-            out["phs"],
-            out["psi_pred"],
-            out["ph_pred"],
-            psi,
-            ph,
-            out["flags"],
-            new_work(),
+        return _smoothed(t, gyro, prm, out)
+
+
+def _smoothed(t: np.ndarray, gyro: np.ndarray, prm: np.recarray, out: dict) -> AttitudeEstimate:
+    """The RTS smoother back over the second forward pass's arrays (`forward_arrays`), in place."""
+    n = t.shape[0]
+    xs, ps = out["xs"], out["ps"]
+    psi, ph = np.zeros(n), np.zeros(n)
+    smooth(
+        t,
+        held_gyro(gyro),
+        prm,
+        xs,
+        ps,
+        out["ns"],
+        out["phs"],
+        out["psi_pred"],
+        out["ph_pred"],
+        psi,
+        ph,
+        out["flags"],
+        new_work(),
+    )
+    return _estimate(xs[:, :3], xs[:, 3:], psi, ps[:, :3, :3], ph, out["flags"], smoothed=True)
+
+
+def _copy_state(state: tuple) -> tuple:
+    """A filter state to run ahead with, leaving the original where it was."""
+    return tuple(np.copy(part).view(np.recarray) if isinstance(part, np.recarray) else part.copy() for part in state)
+
+
+class FixedLagSmoother:
+    """`estimate`'s batch path (two forward passes, zero-phase average, RTS smoother) over a long
+    recording in consecutive windows (fusion.windowed), in memory that does not grow with it.
+
+    Each call gets `n_own` rows to commit followed by the lag, rows read ahead. Both forward
+    passes go on over the own rows from the state the previous call left (so they are the whole
+    recording's forward passes, given the same inputs), then over the lag from a copy of that
+    state; the smoother runs back from the window's last sample, starting there from the
+    filtered state as the whole-recording smoother does at the end. The zero-phase average reads
+    the last `lead_s` of committed rows too (their frame and force, kept here). What the lag cuts
+    off is the smoother's and the average's information from beyond it: it fades with the
+    distance, and benchmarks/fixed_lag.py measures by how much.
+    """
+
+    def __init__(self, params: FilterParams | None = None, lead_s: float = 60.0):
+        self._prm = (params or FilterParams()).record()
+        p = self._prm[0]
+        self._tau_s = p.smooth_lowpass_s if p.smooth_lowpass_s > 0.0 else p.acc_lowpass_s
+        self._prm2 = self._prm.copy()
+        self._prm2["acc_corr_s"] = p.acc_corr_s if p.acc_corr_s > 0.0 else self._tau_s
+        self._prm2["acc_lowpass_s"] = 1e-9
+        self._lead_s = lead_s
+        self._pass1 = new_state()
+        self._pass2 = new_state()
+        # the last lead_s of committed rows: t, force (g), pass 1's frame and flags
+        self._tail = (np.empty(0), np.empty((0, 3)), np.empty((0, 4)), np.empty(0, dtype=np.int64))
+
+    def window(
+        self,
+        t_s: np.ndarray,
+        gyro_rps: np.ndarray,
+        acc_mps2: np.ndarray,
+        mag_ut: np.ndarray | None,
+        gps_speed_mps: np.ndarray | None,
+        mag_reference: np.ndarray | None,
+        speed_is_ground: np.ndarray | None,
+        *,
+        n_own: int,
+    ) -> AttitudeEstimate:
+        """The smoothed estimate over the window (the rows after n_own provisional); commits n_own rows."""
+        t = np.ascontiguousarray(t_s, dtype=np.float64)
+        n = t.shape[0]
+        gyro = np.ascontiguousarray(gyro_rps, dtype=np.float64).reshape(n, 3)
+        y = np.ascontiguousarray(acc_mps2, dtype=np.float64).reshape(n, 3) / G0
+        mag = np.full((n, 3), np.nan) if mag_ut is None else np.ascontiguousarray(mag_ut, dtype=np.float64)
+        gps = np.full(n, np.nan) if gps_speed_mps is None else np.ascontiguousarray(gps_speed_mps, dtype=np.float64)
+        ground = np.ones(n) if speed_is_ground is None else np.ascontiguousarray(speed_is_ground, dtype=np.float64)
+        if mag_reference is None:
+            mref = np.tile(np.array([np.nan, np.nan, 0.0]), (n, 1))
+        else:
+            mref = np.ascontiguousarray(np.broadcast_to(np.asarray(mag_reference, float), (n, 3)))
+        inputs = (t, gyro, y, mag, gps, ground, mref)
+        b = n_own
+        own = [np.ascontiguousarray(x[:b]) for x in inputs]
+        lag = [np.ascontiguousarray(x[b:]) for x in inputs]
+        out = forward_arrays(n)
+        flags, qgs = out["flags"], out["qgs"]
+        # pass 1: the quasi-inertial frame, the committed state over the own rows, a copy over the lag
+        f1, q1 = flags[:b], qgs[:b]
+        forward_frame(*own, self._prm, f1, q1, *self._pass1)
+        f1l, q1l = np.zeros(n - b, dtype=np.int64), np.zeros((n - b, 4))
+        forward_frame(*lag, self._prm, f1l, q1l, *_copy_state(self._pass1))
+        flags[b:], qgs[b:] = f1l, q1l
+        # the zero-phase average over the kept tail and the window, as estimate() does it
+        tt, ty, tq, tf = self._tail
+        m = tt.shape[0]
+        t_all = np.concatenate([tt, t])
+        y_all = np.concatenate([ty, y])
+        f_all = np.concatenate([tf, flags])
+        y2_all = centred_average(t_all, y_all, np.concatenate([tq, qgs]), self._tau_s, (f_all & F_GYRO_BAD) != 0)
+        still1 = (f_all & F_STILL) != 0
+        raw = still1.copy()
+        raw[1:] |= still1[:-1]
+        y2_all[raw] = y_all[raw]
+        y2 = np.ascontiguousarray(y2_all[m:])
+        keep = int(np.searchsorted(t_all, t_all[m + b - 1] - self._lead_s, side="left")) if b else m
+        self._tail = (
+            t_all[keep : m + b],
+            y_all[keep : m + b],
+            np.concatenate([tq, qgs[:b]])[keep:],
+            f_all[keep : m + b],
         )
-        xr, xb, p_rr, flags = xs[:, :3], xs[:, 3:], ps[:, :3, :3], out["flags"]
-    return _estimate(xr, xb, psi, p_rr, ph, flags, smoothed=True)
+        # pass 2: the committed state over the own rows, a copy over the lag
+        stored = ("xs", "ps", "ns", "phs", "psi_pred", "ph_pred", "flags", "qgs")
+        head = [out[k][:b] for k in stored]
+        tail = [np.zeros_like(out[k][b:]) for k in stored]
+        forward(t[:b], gyro[:b], y2[:b], *own[3:], self._prm2, *head, *self._pass2)
+        forward(*lag[:2], np.ascontiguousarray(y2[b:]), *lag[3:], self._prm2, *tail, *_copy_state(self._pass2))
+        for k, part in zip(stored, tail):
+            out[k][b:] = part
+        return _smoothed(t, gyro, self._prm2, out)

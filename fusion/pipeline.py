@@ -150,8 +150,16 @@ def fuse(
     declination_deg: float | None = None,
     qnh_pa: float | None = None,
     progress: Progress | None = None,
+    mag_reference: np.ndarray | None = None,
+    attitude: Callable[..., AttitudeEstimate] | None = None,
+    track_origin: tuple[float, float, float] | None = None,
 ) -> dict[str, np.ndarray]:
-    """Every column of FUSED_COLUMNS at the sample rate (NaN where the inputs do not allow it)."""
+    """Every column of FUSED_COLUMNS at the sample rate (NaN where the inputs do not allow it).
+
+    mag_reference: the filter's (norm uT, dip rad, declination rad) as `magnetic_reference` gives
+    it, decided elsewhere; attitude: what estimates the attitude, with `estimate`'s arguments
+    (fusion.windowed gives both: a file's first window's reference and its fixed-lag smoother);
+    track_origin: the (lat, lon, alt) east, north and up are from (default: the first fix)."""
     report = progress or (lambda fraction, stage: None)
     n = _validate(samples)
     nan = np.full(n, np.nan)
@@ -165,7 +173,10 @@ def fuse(
     acc = np.asarray(samples.acc_mps2, float)
     has_mag = samples.mag_ut is not None and bool(np.isfinite(samples.mag_ut).all(axis=1).any())
     report(0.05, "attitude")
-    mref, _ = magnetic_reference(samples, declination_deg) if has_mag else (np.array([np.nan, np.nan, 0.0]), {})
+    if mag_reference is not None and has_mag:
+        mref = np.asarray(mag_reference, dtype=np.float64)
+    else:
+        mref, _ = magnetic_reference(samples, declination_deg) if has_mag else (np.array([np.nan, np.nan, 0.0]), {})
     air = _airspeed(samples, out["t_s"], gyro, acc)
     gps_speed = motion_speed(samples, out["t_s"], air)
     if smooth:
@@ -180,7 +191,9 @@ def fuse(
     else:
         acc_in, gps_in = acc, gps_speed
     ground = ~flying_at(out["t_s"], air)
-    est = estimate(out["t_s"], gyro, acc_in, samples.mag_ut if has_mag else None, gps_in, mref, params, smooth, ground)
+    est = (attitude or estimate)(
+        out["t_s"], gyro, acc_in, samples.mag_ut if has_mag else None, gps_in, mref, params, smooth, ground
+    )
     out.update(attitude_columns(est, has_mag))
     report(0.6, "sensors")
     out["gyro_x_dps"], out["gyro_y_dps"], out["gyro_z_dps"] = np.rad2deg(gyro).T.copy()
@@ -201,7 +214,13 @@ def fuse(
     report(0.85, "track")
     if _first_fix(samples) is not None:
         tr = track(
-            out["t_s"], samples.lat_deg, samples.lon_deg, samples.alt_m, samples.gps_speed_mps, samples.gps_course_deg
+            out["t_s"],
+            samples.lat_deg,
+            samples.lon_deg,
+            samples.alt_m,
+            samples.gps_speed_mps,
+            samples.gps_course_deg,
+            origin=track_origin,
         )
         for name in ("east_m", "north_m", "up_m", "lat_deg", "lon_deg", "speed_mps", "course_deg", "distance_m"):
             out[name] = getattr(tr, name)

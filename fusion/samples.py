@@ -36,3 +36,23 @@ class Samples:
         if len(self) < 2:
             return 0.0
         return float((len(self) - 1) / (self.t_s[-1] - self.t_s[0]))
+
+
+def concat_samples(parts: list[Samples]) -> Samples:
+    """Consecutive Samples (the same fields present in each) as one."""
+    if len(parts) == 1:
+        return parts[0]
+    first = parts[0]
+    return Samples(
+        **{
+            f: (None if getattr(first, f) is None else np.concatenate([getattr(p, f) for p in parts]))
+            for f in first.__dataclass_fields__
+        }
+    )
+
+
+def slice_samples(s: Samples, start: int, stop: int) -> Samples:
+    """Rows start:stop of every field (views, not copies)."""
+    return Samples(
+        **{f: (None if getattr(s, f) is None else getattr(s, f)[start:stop]) for f in s.__dataclass_fields__}
+    )

@@ -82,8 +82,10 @@ def track(
     *,
     max_gap_s: float = MAX_GAP_S,
     min_speed_mps: float = MIN_SPEED_MPS,
+    origin: tuple[float, float, float] | None = None,
 ) -> Track:
-    """Local track of per-sample GPS fields (NaN between fixes)."""
+    """Local track of per-sample GPS fields (NaN between fixes); east, north and up from `origin`
+    (lat, lon, alt), by default the first fix (fusion.windowed gives a file's first fix to each window)."""
     t = np.asarray(t_s, dtype=np.float64)
     n = t.shape[0]
     lat = np.asarray(lat_deg, dtype=np.float64)
@@ -113,7 +115,8 @@ def track(
         alt_fix = np.interp(t[fix], t[fix][ok], alt_fix[ok])
     else:
         alt_fix = np.zeros(fix.size)
-    origin = (float(lat[fix[0]]), float(lon[fix[0]]), float(alt_fix[0]))
+    if origin is None:
+        origin = (float(lat[fix[0]]), float(lon[fix[0]]), float(alt_fix[0]))
     e_f, n_f, u_f = pymap3d.geodetic2enu(lat[fix], lon[fix], alt_fix, *origin)
     e_f, n_f, u_f = (np.asarray(x, dtype=np.float64).reshape(-1) for x in (e_f, n_f, u_f))
     v_ok = np.isfinite(sog[fix]) & np.isfinite(cog[fix])

@@ -23,23 +23,39 @@ def _write(out: Path, result: dict, columns: list[str]) -> None:
         raise exits.fail(f"{out}: cannot write: {e.strerror or e}", exits.EXIT_IO)
 
 
-def _fuse_csv_in_chunks(csv_in: Path, out: Path) -> None:
-    """Read, fuse and write a chunk at a time (fusion.chunked): memory stays flat however long the
-    file. The result goes to OUT.part first and replaces OUT only when the whole file was fused, so
-    a refused row (named by its line) leaves no half-written result and an earlier OUT intact."""
+def _fuse_csv_in_chunks(csv_in: Path, out: Path, forward_only: bool) -> None:
+    """Read, fuse and write a chunk at a time: memory stays flat however long the file. Smoothed
+    (fusion.windowed: the batch path over overlapping windows, a fixed-lag smoother) or forward
+    only (fusion.chunked: the live filter). The result goes to OUT.part first and replaces OUT
+    only when the whole file was fused, so a refused row (named by its line) leaves no
+    half-written result and an earlier OUT intact."""
     from fusion.chunked import ChunkedFusion
     from fusion.csv_io import CsvInputError, iter_sample_chunks, streamed_columns, write_result_rows
     from fusion.pipeline import FusionInputError
+    from fusion.windowed import LAG_S, fuse_in_windows
 
     part = out.with_name(out.name + ".part")
-    fusion, cols = ChunkedFusion(), None
+    cols: list[str] = []
+    rows = 0
+
+    def chunks():
+        for chunk in iter_sample_chunks(csv_in):
+            if not cols:
+                cols.extend(streamed_columns(chunk))
+            yield chunk
+
+    if forward_only:
+        fusion = ChunkedFusion()
+        results = (fusion.push(chunk) for chunk in chunks())
+    else:
+        results = fuse_in_windows(chunks())
     try:
         with open(part, "w", newline="", encoding="utf-8") as handle:
-            for chunk in iter_sample_chunks(csv_in):
-                if cols is None:
-                    cols = streamed_columns(chunk)
+            for result in results:
+                if rows == 0:
                     handle.write(",".join(cols) + "\n")
-                write_result_rows(handle, fusion.push(chunk), cols)
+                write_result_rows(handle, result, cols)
+                rows += len(result["t_s"])
         os.replace(part, out)
     except (CsvInputError, FusionInputError) as e:
         part.unlink(missing_ok=True)
@@ -47,7 +63,8 @@ def _fuse_csv_in_chunks(csv_in: Path, out: Path) -> None:
     except OSError as e:
         part.unlink(missing_ok=True)
         raise exits.fail(f"{out}: cannot write: {e.strerror or e}", exits.EXIT_IO)
-    typer.echo(f"{out}: {fusion.rows} samples (fused in chunks, forward only), columns {', '.join(cols)}")
+    how = "forward only" if forward_only else f"smoothed with a {LAG_S:g} s lag"
+    typer.echo(f"{out}: {rows} samples (fused in chunks, {how}), columns {', '.join(cols)}")
 
 
 def fuse_command(
@@ -59,8 +76,8 @@ def fuse_command(
     segment: int | None = typer.Option(None, "--segment", help="only this segment index of the dump"),
 ) -> None:
     """Fuse a dump (every segment, a `segment` column first) or a sample CSV into a result CSV."""
-    from fusion.csv_io import CsvInputError, output_columns, read_samples_csv
-    from fusion.pipeline import FusionInputError, fuse, fuse_segment
+    from fusion.csv_io import output_columns
+    from fusion.pipeline import FusionInputError, fuse_segment
 
     if (dump is None) == (csv_in is None):
         raise exits.fail("give either a DUMP file or --csv SAMPLES.csv", exits.EXIT_USAGE)
@@ -75,17 +92,7 @@ def fuse_command(
     if csv_in is not None:
         if calibration is not None:
             raise exits.fail("--calibration applies to dumps; CSV samples are already in SI units", exits.EXIT_USAGE)
-        if forward_only:
-            _fuse_csv_in_chunks(csv_in, out)
-            return
-        try:
-            samples = read_samples_csv(csv_in)
-            result = fuse(samples, smooth=smooth)
-        except (CsvInputError, FusionInputError) as e:
-            raise exits.fail(f"{csv_in}: {e}", exits.EXIT_BAD_INPUT)
-        cols = output_columns(result)
-        _write(out, result, cols)
-        typer.echo(f"{out}: {len(samples)} samples, columns {', '.join(cols)}")
+        _fuse_csv_in_chunks(csv_in, out, forward_only)
         return
     cal = read_calibration(calibration) if calibration is not None else None
     parsed = read_dump(dump)
