@@ -55,6 +55,7 @@ def main() -> None:
         warm_src, warm_out = Path(tmp) / "warm.csv", Path(tmp) / "warm-result.csv"
         write_level_board_csv(warm_src, 1_000)
         run(warm_src, warm_out, True)
+        run(warm_src, warm_out, False)  # each path compiles its own kernels
         for rows in sorted(set(a.rows) | set(a.smoothed)):
             src, out = Path(tmp) / "samples.csv", Path(tmp) / "result.csv"
             write_level_board_csv(src, rows)
