@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 
 import pytest
-from frontend_testkit import fused_site, wait_until
+from frontend_testkit import fused_site, upload, wait_until
 
 from fusion.calibration import Calibration
 
