@@ -48,6 +48,10 @@ class FleetRole(BaseModel):
     id: int
     name: str
     role: Role
+    actions: list[str] = Field(
+        description="what the role allows in this fleet (backend/permissions.py ROLE_ACTIONS): the pages show "
+        "the controls of a board, dump, recording, trip or live session by its `fleet_id` and these"
+    )
 
 
 class SharedThing(BaseModel):

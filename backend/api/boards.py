@@ -30,6 +30,7 @@ router = APIRouter(prefix="/api/boards", tags=["boards"], responses=ERRORS)
 
 class Board(BaseModel):
     serial: int
+    fleet_id: int = Field(description="the fleet it belongs to: the caller's role there decides what they may do to it")
     name: str | None
     notes: str
     created_at: str
@@ -85,6 +86,7 @@ class CalibrationPut(BaseModel):
 def _board(row: dict) -> Board:
     return Board(
         serial=row["serial"],
+        fleet_id=row["fleet_id"],
         name=row["name"],
         notes=row["notes"],
         created_at=row["created_at"],

@@ -41,6 +41,7 @@ class Dump(BaseModel):
     source: str  # upload | serial
     filename: str | None
     board_serial: int | None
+    fleet_id: int = Field(description="its board's fleet (the uploader's where it names no board)")
     status: str  # queued | processing | ready | failed
     parse_report: dict
     recording_ids: list[int]
@@ -85,6 +86,7 @@ def dump_model(row: dict) -> Dump:
         source=row["source"],
         filename=row["filename"],
         board_serial=row["board_serial"],
+        fleet_id=row["fleet_id"],
         status=row["status"],
         parse_report=row["parse_report"],
         recording_ids=row["recording_ids"],

@@ -10,7 +10,7 @@ from typing import Annotated, Literal
 import numpy as np
 from fastapi import APIRouter, Query
 from fastapi.responses import JSONResponse, Response, StreamingResponse
-from pydantic import BaseModel, WithJsonSchema
+from pydantic import BaseModel, Field, WithJsonSchema
 
 from backend.api.common import ERRORS, ApiError, App, Caller, SqlInt, SqlOffset
 from backend.times import ms_to_iso
@@ -31,6 +31,7 @@ class DamageSummary(BaseModel):
 class Recording(BaseModel):
     id: int
     board_serial: int
+    fleet_id: int = Field(description="its board's fleet: the caller's role there decides what they may do to it")
     board_name: str | None
     measures_airspeed: bool  # the board has a pitot; else airspeed is null in the series and exports
     dump_id: int | None  # None for a live session
@@ -68,6 +69,7 @@ def _model(row: dict) -> Recording:
     return Recording(
         id=row["id"],
         board_serial=row["board_serial"],
+        fleet_id=row["fleet_id"],
         board_name=row["board_name"],
         measures_airspeed=row["measures_airspeed"],
         dump_id=row["dump_id"],

@@ -131,6 +131,7 @@ class Trip(BaseModel):
     dump_id: int | None = Field(description="the dump whose trip it is; null for a live recording's")
     live_recording_id: int | None = Field(description="the live recording whose trip it is (its one segment)")
     board_serial: int | None
+    fleet_id: int = Field(description="the fleet of its dump (or live recording): the caller's role there decides")
     start_utc_ms: int | None
     start_utc: str | None
     duration_s: float = Field(description="first record to last, idle spans included")
@@ -192,6 +193,7 @@ def trip_model(view: trips.TripView) -> Trip:
         dump_id=dump_id,
         live_recording_id=view.live_recording_id,
         board_serial=view.board_serial,
+        fleet_id=view.fleet_id,
         start_utc_ms=_ms(r.start_utc_ms),
         start_utc=ms_to_iso(_ms(r.start_utc_ms)),
         duration_s=r.duration_s,

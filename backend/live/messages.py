@@ -85,6 +85,9 @@ class LiveStatus(Message):
     """GET /api/live/sessions/{id}, and the `session` of a status message."""
 
     id: str
+    fleet_id: int | None = Field(
+        description="the fleet it belongs to (its board's, else its opener's): the caller's role there decides"
+    )
     port: str
     state: Literal["connecting", "connected", "unplugged", "closed"]
     board: BoardIdentity

@@ -418,6 +418,7 @@ class LiveSession:
         viewer = self.services.viewer_info(self)
         return LiveStatus(
             id=self.id,
+            fleet_id=self.fleet_id,
             port=self.port,
             state=self.state,
             board=BoardIdentity(**self.board),

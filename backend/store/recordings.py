@@ -80,7 +80,7 @@ def _row(row: dict | None) -> dict:
 
 
 _SELECT = (
-    "SELECT r.*, b.serial AS board_serial, b.name AS board_name, b.measures_airspeed "
+    "SELECT r.*, b.serial AS board_serial, b.fleet_id, b.name AS board_name, b.measures_airspeed "
     "FROM recordings r JOIN boards b ON b.id = r.board_id"
 )
 

@@ -149,7 +149,10 @@ def whoami(app: App, actor: Actor) -> dict:
     return {
         "kind": actor.kind,
         "name": actor.id.split(":", 1)[-1] if actor.kind == "user" else actor.id,
-        "fleets": [{"id": f, "name": fleets.get(f, str(f)), "role": role} for f, role in actor.fleet_roles],
+        "fleets": [
+            {"id": f, "name": fleets.get(f, str(f)), "role": role, "actions": sorted(actions_of(role))}
+            for f, role in actor.fleet_roles
+        ],
         "shared": sorted({"kind": k, "id": i} for k, i in actor.shared) if actor.shared else [],
     }
 

@@ -294,6 +294,7 @@ class TripView:
     report: object  # transport.TripReport
     evaluation: object  # transport.Evaluation
     events: list[dict]  # the stored rows, each with its assessment for this profile ("assessment")
+    fleet_id: int  # its dump's fleet, or its live recording's board's: the page decides by the role there
     board_serial: int | None = None
     live_recording_id: int | None = None  # the live recording whose trip it is
     profile_source: str = "board"  # where the profile judged by comes from: request, dump, board, default
@@ -356,6 +357,7 @@ def dump_trip(app: App, actor: Actor, dump_id: int, profile=None) -> TripView:
         report,
         evaluation,
         events,
+        fleet_id=dump["fleet_id"],
         board_serial=dump["board_serial"],
         profile_source="request" if chosen is not None else dump_profile(dump)[1],
         dump_profile=dump.get("transport_profile"),
@@ -387,6 +389,7 @@ def recording_trip(app: App, actor: Actor, recording_id: int, profile=None) -> T
         report,
         evaluation,
         events,
+        fleet_id=board["fleet_id"],
         board_serial=rec["board_serial"],
         live_recording_id=recording_id,
         profile_source="request" if chosen is not None else "board" if board.get("transport_profile") else "default",

@@ -11,6 +11,7 @@ import { UploadManager } from "./upload.js";
 import { api, toSignIn } from "./api.js";
 import { esc } from "./format.js";
 import { parseHash } from "./url.js";
+import { mayAnywhere } from "./roles.js";
 import { store } from "./store.js";
 
 /**
@@ -155,9 +156,9 @@ function showWho(me) {
   } else {
     const roles = me.fleets.map((f) => `${esc(f.name)}: ${esc(f.role)}`).join(", ");
     who.innerHTML = `Signed in as <strong id="who-name">${esc(me.name)}</strong>${roles ? ` · ${roles}` : ""}`;
-    const canUpload = me.kind !== "user" || me.fleets.some((f) => f.role !== "viewer");
-    document.getElementById("upload-button").hidden = !canUpload;
-    const isAdmin = me.kind === "user" && me.fleets.some((f) => f.role === "admin");
+    // an upload's fleet is its board's, known once the file is read: the server decides each
+    document.getElementById("upload-button").hidden = !mayAnywhere("dump.upload");
+    const isAdmin = me.kind === "user" && mayAnywhere("fleet.manage");
     document.querySelectorAll('[data-nav="admin"]').forEach((a) => /** @type {HTMLElement} */ (a).hidden = !isAdmin);
   }
   signOut.hidden = me.kind === "token";

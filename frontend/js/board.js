@@ -7,7 +7,7 @@ import uPlot from "../vendor/uplot/uPlot.esm.js";
 import { api, ApiError } from "./api.js";
 import { boardLabel } from "./fleet.js";
 import { esc, num, utc, duration } from "./format.js";
-import { hasRole } from "./roles.js";
+import { may } from "./roles.js";
 
 /**
  * @typedef {import("./contract.js").Board} Board
@@ -150,10 +150,11 @@ export async function mount(el, route) {
     <section class="panel" id="drift"><div class="panel-head"><h2>Drift across versions</h2></div><div class="body"></div></section>
     <section class="panel" id="board-recordings"><div class="panel-head"><h2>Dumps and recordings</h2></div><div class="body">Loading…</div></section>`;
 
-  // editing a board is an admin's, installing a calibration an operator's (the server decides per fleet)
-  /** @type {HTMLElement} */ (el.querySelector("#board-edit")).hidden = !hasRole("admin");
-  /** @type {HTMLElement} */ (el.querySelector("#calibrations label.button")).hidden = !hasRole("operator");
-  if (!hasRole("operator")) el.querySelector("#calibrations")?.classList.add("read-only");
+  // editing a board is an admin's, installing a calibration an operator's, in the board's fleet
+  /** @type {HTMLElement} */ (el.querySelector("#board-edit")).hidden = !may("board.edit", board.fleet_id);
+  const calibrates = may("board.calibrate", board.fleet_id);
+  /** @type {HTMLElement} */ (el.querySelector("#calibrations label.button")).hidden = !calibrates;
+  if (!calibrates) el.querySelector("#calibrations")?.classList.add("read-only");
   const status = /** @type {HTMLElement} */ (el.querySelector("#board-head .status"));
   const calBody = /** @type {HTMLElement} */ (el.querySelector("#calibrations .body"));
   const compareHost = /** @type {HTMLElement} */ (el.querySelector("#calibrations .compare"));

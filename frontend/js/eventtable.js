@@ -75,7 +75,8 @@ const COLUMNS = [
 export class EventTable {
   /**
    * @param {HTMLElement} host
-   * @param {{onSelect: (id: number) => void, onParams: (p: {kind: string, severity: string, sort: string, dir: string}) => void}} opts
+   * @param {{fleetId: number, onSelect: (id: number) => void, onParams: (p: {kind: string, severity: string, sort: string, dir: string}) => void}} opts
+   *   `fleetId`: the trip's fleet, where the role decides whether the reviews are editable
    */
   constructor(host, opts) {
     this.host = host;
@@ -108,7 +109,7 @@ export class EventTable {
       const tr = e.target.closest("tr[data-event]");
       if (tr) this.opts.onSelect(Number(tr.dataset.event));
     });
-    this.editable = canReview();
+    this.editable = canReview(opts.fleetId);
     wireReview(body, {
       rowSelector: "tr[data-event]",
       idOf: (tr) => Number(tr.dataset.event),

@@ -5,6 +5,7 @@ import { api } from "./api.js";
 import { esc, utc, duration, num } from "./format.js";
 import { replaceParams } from "./url.js";
 import { store } from "./store.js";
+import { may } from "./roles.js";
 
 /**
  * @typedef {import("./contract.js").Board} Board
@@ -14,7 +15,7 @@ import { store } from "./store.js";
 
 /**
  * A board row's airspeed cell: whether a pitot is fitted (its airspeed shown), a switch for an
- * admin (issue 15 item 11), a word for everyone else.
+ * admin of its fleet (issue 15 item 11), a word for everyone else.
  * @param {Board} b @param {boolean} isAdmin
  */
 export function pitotCell(b, isAdmin) {
@@ -132,7 +133,6 @@ export async function mount(el, { params }, app) {
 
   function renderBoards() {
     const body = el.querySelector("#boards .body");
-    const isAdmin = (store.get().user?.fleets || []).some((f) => f.role === "admin");
     el.querySelector("#boards .count").textContent = state.boards.length ? `${state.boards.length}` : "";
     if (!state.boards.length) {
       body.innerHTML = `<div class="empty"><h2>No boards yet</h2>
@@ -152,7 +152,7 @@ export async function mount(el, { params }, app) {
             <td class="events" data-testid="board-events">${countsHtml(b.event_counts)}${b.events_unreviewed ? ` <span class="muted">· ${b.events_unreviewed} unreviewed</span>` : ""}</td>
             <td class="num">${esc(b.n_recordings ?? 0)}</td><td class="num">${esc(b.n_dumps ?? "–")}</td>
             <td>${b.last_dump_id != null ? `<span title="dump ${esc(b.last_dump_id)}">${esc(utc(b.last_dump_at))}</span>` : "–"}</td><td>${esc(utc(b.last_recorded_utc))}</td>
-            <td class="pitot">${pitotCell(b, isAdmin)}</td>
+            <td class="pitot">${pitotCell(b, may("board.edit", b.fleet_id))}</td>
             <td class="muted">${esc(b.notes || "")}</td></tr>`,
         )
         .join("")}</tbody></table></div>`;

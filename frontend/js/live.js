@@ -9,7 +9,7 @@ import { esc, duration, num, plural } from "./format.js";
 import { Viewer3D } from "./viewer3d.js";
 import { mountWizard } from "./calibration_wizard.js";
 import { store } from "./store.js";
-import { hasRole } from "./roles.js";
+import { may, mayAnywhere } from "./roles.js";
 
 /**
  * @typedef {import("./contract.js").LiveStatus} LiveStatus
@@ -170,11 +170,6 @@ export function mount(el) {
   el.innerHTML = TEMPLATE;
   /** @param {string} id @returns {any} */
   const $ = (id) => el.querySelector("#" + id);
-  if (!hasRole("operator")) {
-    // a viewer watches: no connect, stream or flash controls (the server refuses them anyway)
-    el.querySelector(".live-controls")?.classList.add("watch-only");
-    $("watch-only").hidden = false;
-  }
   let disposed = false;
   /** @type {string | null} the session this page shows */
   let currentId = null;
@@ -259,7 +254,7 @@ export function mount(el) {
     note.textContent = p.unmeasured.length ? `${p.unmeasured.map((n) => field(n).label).join(", ")}: not measured on this board (no pitot)` : "";
     const toggle = /** @type {HTMLInputElement} */ (box.querySelector("input"));
     toggle.checked = boardFlags.measures_airspeed;
-    const admin = (store.get().user?.fleets || []).some((f) => f.role === "admin");
+    const admin = may("board.edit", current()?.fleet_id);
     toggle.disabled = !admin || !boardFlags.known;
     toggle.title = !admin
       ? "only a fleet admin changes a board's settings"
@@ -370,9 +365,26 @@ export function mount(el) {
     }
   }
 
+  /**
+   * The connect, stream and flash controls for whoever may use them on what the page shows: an
+   * open session by the role in its fleet (its board's); no session, by whether some fleet of
+   * theirs lets them connect a board. A viewer there watches (the server refuses them anyway).
+   * @param {LiveStatus | undefined} s
+   */
+  function renderControlsFor(s) {
+    const open = Boolean(s) && s.state !== "closed";
+    const controls = open ? may("live.control", s.fleet_id) : mayAnywhere("live.control");
+    el.querySelector(".live-controls")?.classList.toggle("watch-only", !controls);
+    $("watch-only").hidden = controls;
+    $("watch-only").textContent = open
+      ? "You watch this session: in its board's fleet you are a viewer; an operator there connects, streams and downloads flash."
+      : "You watch the live sessions of your fleets; an operator connects boards, streams and downloads flash.";
+  }
+
   function renderStatus() {
     if (disposed) return;
     const s = current();
+    renderControlsFor(s);
     const connected = Boolean(s) && s.state === "connected";
     const flashRunning = Boolean(s?.flash) && s.flash.state === "running";
     $("connect-btn").disabled = Boolean(s) && s.state !== "closed";

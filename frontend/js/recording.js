@@ -16,7 +16,7 @@ import { Viewer3D } from "./viewer3d.js";
 import { canReview, wireReview } from "./review.js";
 import { replaceParams } from "./url.js";
 import { boardLabel } from "./fleet.js";
-import { store } from "./store.js";
+import { may } from "./roles.js";
 
 /**
  * @typedef {import("./contract.js").Recording} Recording
@@ -75,11 +75,8 @@ function nearestIndex(ts, t) {
  * @param {HTMLElement} el
  * @param {{match: RegExpMatchArray, params: URLSearchParams}} route
  */
-/** May whoever is signed in make share links? (an operator or admin somewhere; the server decides per fleet) */
-function canShare() {
-  const me = store.get().user;
-  return Boolean(me && me.kind !== "share" && me.fleets.some((f) => f.role !== "viewer"));
-}
+/** May whoever is signed in make share links of this recording? (an operator or admin of its fleet) @param {Recording} rec */
+const canShare = (rec) => may("share.create", rec.fleet_id);
 
 /** The Share… button: a read-only link for a week, shown once with its expiry.
  * @param {HTMLElement} el @param {number} id */
@@ -139,7 +136,7 @@ export async function mount(el, { match, params }) {
       <div class="exports muted">Export:
         <a href="${exportPath.csv}" download>CSV</a> ·
         <a href="${exportPath.gpx}" download>GPX</a> ·
-        <a href="${exportPath.geojson}" download>GeoJSON</a>${canShare() ? ` · <button type="button" class="link-button" id="share-button" title="A read-only link to this recording for someone without an account (valid a week)">Share…</button>` : ""}
+        <a href="${exportPath.geojson}" download>GeoJSON</a>${canShare(rec) ? ` · <button type="button" class="link-button" id="share-button" title="A read-only link to this recording for someone without an account (valid a week)">Share…</button>` : ""}
         <div id="share-out" class="notice" hidden></div></div>
     </div>
     <section class="panel" id="segments"><div class="panel-head"><h2>${rec.dump_id != null ? "Segments on this board's dump" : "This board's recordings"}</h2><span class="muted hint"></span></div>
@@ -580,7 +577,7 @@ export async function mount(el, { match, params }) {
   /** @type {Event[]} */
   let events = [];
   const eventsPanel = /** @type {HTMLElement} */ (el.querySelector("#events"));
-  const editable = canReview();
+  const editable = canReview(rec.fleet_id);
   const eventList = /** @type {HTMLElement} */ (eventsPanel.querySelector(".event-list"));
   /** The flags on the time axis (and on the trace): after a selection or a review. */
   function showMarks() {
@@ -720,7 +717,9 @@ export async function mount(el, { match, params }) {
   setPlayhead(state.t);
   // uPlot commits its first layout asynchronously; then fit, and fit once more (a readout that
   // wraps at the new width changes what the panels need besides their plots)
+  let left = false; // the page was left: its grid is gone, a late answer (the segments' strip) fits nothing
   const fitPasses = (/** @type {number} */ n) => {
+    if (left) return;
     sz = fitToWindow();
     applySizes();
     if (n > 1) requestAnimationFrame(() => fitPasses(n - 1));
@@ -782,6 +781,7 @@ export async function mount(el, { match, params }) {
 
   return {
     dispose() {
+      left = true;
       setPlaying(false);
       document.removeEventListener("keydown", onKey);
       window.removeEventListener("resize", onResize);

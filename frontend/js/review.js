@@ -5,15 +5,14 @@
 
 import { api } from "./api.js";
 import { esc, utc } from "./format.js";
-import { store } from "./store.js";
+import { may } from "./roles.js";
 
 /** @typedef {import("./contract.js").TripEvent} TripEvent */
 
-/** May whoever is signed in review events? (an operator or admin somewhere; the server decides
- * per fleet and answers 403 for a fleet where one is a viewer) */
-export function canReview() {
-  const me = store.get().user;
-  return Boolean(me && me.kind !== "share" && me.fleets.some((f) => f.role !== "viewer"));
+/** May whoever is signed in review the events of fleet `fleetId`'s trips? (its operators and
+ * admins; a viewer there, or a share link, reads the reviews) @param {number} fleetId */
+export function canReview(fleetId) {
+  return may("event.review", fleetId);
 }
 
 /** Who reviewed it and when, in words. @param {TripEvent["review"]} r */

@@ -10,7 +10,7 @@ import { replaceParams } from "./url.js";
 import { TripMap, modeStyle, tileSetting, saveTileSetting, kindStyle, loadBasemap } from "./tripmap.js";
 import { TripAxis } from "./triptime.js";
 import { EventTable, placeText } from "./eventtable.js";
-import { store } from "./store.js";
+import { may } from "./roles.js";
 
 /**
  * @typedef {import("./contract.js").Trip} Trip
@@ -86,16 +86,13 @@ export function profileSourceText(trip) {
   }[trip.profile_source];
 }
 
-/** May whoever is signed in set a dump's profile? (an admin somewhere; the server decides per fleet) */
-function canEditDump() {
-  const me = store.get().user;
-  return Boolean(me && me.kind !== "share" && me.fleets.some((f) => f.role === "admin"));
-}
+/** May whoever is signed in set this trip's dump's profile? (an admin of its fleet) @param {Trip} trip */
+const canEditDump = (trip) => may("dump.edit", trip.fleet_id);
 
 /** The profile that applies and from where; for an admin, a choice of the dump's own. @param {Trip} trip */
 function profileHtml(trip) {
   const head = `Judged by the <b class="profile-name">${esc(trip.profile.name)}</b> profile, <span class="profile-source" data-source="${esc(trip.profile_source)}">${esc(profileSourceText(trip))}</span>`;
-  if (!canEditDump() || trip.dump_id == null) return `<div class="profile-setting" data-testid="profile">${head}.</div>`;
+  if (!canEditDump(trip) || trip.dump_id == null) return `<div class="profile-setting" data-testid="profile">${head}.</div>`;
   const own = trip.dump_profile ?? "";
   return `<div class="profile-setting" data-testid="profile">${head}. <label>This dump's profile
       <select name="dump-profile"><option value=""${own ? "" : " selected"}>its board's (${esc(trip.board_profile)})</option></select></label>
@@ -225,6 +222,7 @@ async function mountTrip(el, { match, params }, refresh) {
   const map = new TripMap(el.querySelector(".trip-map"), { onSelectEvent: select });
   const axis = new TripAxis(el.querySelector(".trip-axis"), { onSelectEvent: select });
   const table = new EventTable(el.querySelector(".event-table"), {
+    fleetId: trip.fleet_id,
     onSelect: select,
     onParams: (s) => {
       const p = new URLSearchParams();

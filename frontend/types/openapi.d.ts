@@ -1238,6 +1238,11 @@ export interface components {
         Board: {
             /** Serial */
             serial: number;
+            /**
+             * Fleet Id
+             * @description the fleet it belongs to: the caller's role there decides what they may do to it
+             */
+            fleet_id: number;
             /** Name */
             name: string | null;
             /** Notes */
@@ -1595,6 +1600,11 @@ export interface components {
             filename: string | null;
             /** Board Serial */
             board_serial: number | null;
+            /**
+             * Fleet Id
+             * @description its board's fleet (the uploader's where it names no board)
+             */
+            fleet_id: number;
             /** Status */
             status: string;
             /** Parse Report */
@@ -1903,6 +1913,11 @@ export interface components {
              * @enum {string}
              */
             role: "viewer" | "operator" | "admin";
+            /**
+             * Actions
+             * @description what the role allows in this fleet (backend/permissions.py ROLE_ACTIONS): the pages show the controls of a board, dump, recording, trip or live session by its `fleet_id` and these
+             */
+            actions: string[];
         };
         /** GpsStatus */
         GpsStatus: {
@@ -2135,6 +2150,11 @@ export interface components {
         LiveStatus: {
             /** Id */
             id: string;
+            /**
+             * Fleet Id
+             * @description the fleet it belongs to (its board's, else its opener's): the caller's role there decides
+             */
+            fleet_id: number | null;
             /** Port */
             port: string;
             /**
@@ -2408,6 +2428,11 @@ export interface components {
             id: number;
             /** Board Serial */
             board_serial: number;
+            /**
+             * Fleet Id
+             * @description its board's fleet: the caller's role there decides what they may do to it
+             */
+            fleet_id: number;
             /** Board Name */
             board_name: string | null;
             /** Measures Airspeed */
@@ -2785,6 +2810,11 @@ export interface components {
             live_recording_id: number | null;
             /** Board Serial */
             board_serial: number | null;
+            /**
+             * Fleet Id
+             * @description the fleet of its dump (or live recording): the caller's role there decides
+             */
+            fleet_id: number;
             /** Start Utc Ms */
             start_utc_ms: number | null;
             /** Start Utc */

@@ -19,7 +19,7 @@ from typer.testing import CliRunner
 from backend.api.common import SESSION_COOKIE
 from backend.cli import EXIT_DENIED
 from backend.cli import app as cli_app
-from backend.permissions import Actor
+from backend.permissions import Actor, actions_of
 from backend.usecases import accounts
 
 PASSWORD = "correct horse battery"
@@ -133,8 +133,31 @@ def test_a_viewer_reads_and_exports_but_changes_nothing(site):
         assert (
             me["kind"] == "user"
             and me["name"] == "vera"
-            and me["fleets"] == [{"id": 1, "name": "default", "role": "viewer"}]
+            and [{k: f[k] for k in ("id", "name", "role")} for f in me["fleets"]]
+            == [{"id": 1, "name": "default", "role": "viewer"}]
         )
+        # the server says what the role allows there, so a page need not know the role table
+        assert me["fleets"][0]["actions"] == sorted(actions_of("viewer"))
+        assert "dump.read" in me["fleets"][0]["actions"] and "dump.upload" not in me["fleets"][0]["actions"]
+
+
+def test_each_board_dump_recording_and_trip_says_its_fleet(site):
+    """The pages decide by the caller's role in the fleet of what they show (issue 10.1): every
+    resource a page shows names its fleet, and /api/session says what each role allows there."""
+    _user(site["server"].application, "olga", 1, "viewer")  # admin of fleet 2, viewer of fleet 1
+    with _as(site, "outsider") as c:
+        me = c.get("/api/session").json()
+        allowed = {f["id"]: set(f["actions"]) for f in me["fleets"]}
+        fleet2 = site["dump2"]["fleet_id"]
+        assert fleet2 != 1 and "board.edit" in allowed[fleet2] and "board.edit" not in allowed[1]
+        for dump, fleet in ((site["dump1"], 1), (site["dump2"], fleet2)):
+            row = c.get(f"/api/dumps/{dump['id']}").json()
+            assert row["fleet_id"] == fleet
+            assert c.get(f"/api/boards/{row['board_serial']}").json()["fleet_id"] == fleet
+            for rec_id in row["recording_ids"]:
+                assert c.get(f"/api/recordings/{rec_id}").json()["fleet_id"] == fleet
+            assert c.get(f"/api/dumps/{dump['id']}/trip").json()["fleet_id"] == fleet
+        assert {b["serial"]: b["fleet_id"] for b in c.get("/api/boards").json()} == {1001: 1, 2002: fleet2}
 
 
 def test_an_operator_uploads_and_reprocesses_but_does_not_administer(site):

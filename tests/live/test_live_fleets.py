@@ -10,6 +10,7 @@ import httpx
 import pytest
 import websockets.sync.client
 from live_testkit import BOARD_SERIAL, WsCollector, wait_until
+from playwright.sync_api import expect
 
 from backend.api.common import SESSION_COOKIE
 from backend.permissions import Actor
@@ -178,3 +179,46 @@ def test_a_board_of_another_fleet_is_let_go_and_its_3d_views_are_hidden(server, 
     assert admin.delete(f"/api/viewer/sessions/{view}").status_code == 404
     assert olga.put(f"/api/viewer/sessions/{view}/cursor", json={"t_s": 1.0}).status_code == 200, "still open"
     assert olga.delete(f"/api/viewer/sessions/{view}").status_code == 204
+
+
+@pytest.mark.browser
+def test_the_live_page_offers_the_controls_of_the_shown_sessions_fleet(server, fleets, board, other_board, browser):
+    """Olga is an operator of fleet 2 and a viewer of fleet 1 (issue 10.1): in Chromium the
+    live page shows fleet 1's session to her without connect, stream or flash controls (the
+    server would answer 403), and once it closes offers them for her own fleet's board."""
+    application = server.application
+    accounts.set_member(application, Actor.cli(), 1, "olga", "viewer")
+    admin = fleets["admin"]
+    mine = _connect(admin, board.port_path, BOARD_SERIAL)  # fleet 1's, where she only watches
+    assert mine["fleet_id"] == 1
+    context = browser.new_context(viewport={"width": 1280, "height": 800})
+    context.add_cookies([{"name": k, "value": v, "url": server.url} for k, v in fleets["olga_cookies"].items()])
+    try:
+        page = context.new_page()
+        page.set_default_timeout(180_000)  # a guard against hangs on a loaded machine, not a timing check
+        errors: list[str] = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(server.url + "/#/live")
+        page.wait_for_function("() => document.querySelector('#st-state').textContent === 'connected'")
+        expect(page.locator("#st-board")).to_contain_text(str(BOARD_SERIAL))
+        expect(page.locator("#watch-only")).to_be_visible()
+        expect(page.locator("#watch-only")).to_contain_text("viewer")
+        for control in ("#connect-btn", "#start-btn", "#flash-btn", "#disconnect-btn"):
+            expect(page.locator(control)).to_be_hidden()
+
+        assert admin.delete(f"/api/live/sessions/{mine['id']}").status_code == 204
+        expect(page.locator("#connect-btn")).to_be_visible()  # she may connect a board of fleet 2
+        expect(page.locator("#watch-only")).to_be_hidden()
+        page.wait_for_function(
+            "p => [...document.querySelectorAll('#port-select option')].some(o => o.value === p)",
+            arg=other_board.port_path,
+        )
+        page.select_option("#port-select", other_board.port_path)
+        page.click("#connect-btn")
+        expect(page.locator("#st-board")).to_contain_text(str(OTHER_SERIAL))
+        page.wait_for_function("() => document.querySelector('#st-state').textContent === 'connected'")
+        expect(page.locator("#start-btn")).to_be_enabled()
+        expect(page.locator("#flash-btn")).to_be_visible()
+        assert errors == [], errors
+    finally:
+        context.close()
