@@ -199,7 +199,7 @@ def test_the_live_page_offers_the_controls_of_the_shown_sessions_fleet(server, f
         errors: list[str] = []
         page.on("pageerror", lambda e: errors.append(str(e)))
         page.goto(server.url + "/#/live")
-        page.wait_for_function("() => document.querySelector('#st-state').textContent === 'connected'")
+        page.wait_for_function("() => document.querySelector('#st-state')?.textContent === 'connected'")
         expect(page.locator("#st-board")).to_contain_text(str(BOARD_SERIAL))
         expect(page.locator("#watch-only")).to_be_visible()
         expect(page.locator("#watch-only")).to_contain_text("viewer")
