@@ -5,9 +5,11 @@ to a real server and fused and detected by a real `mrec worker`; then: the trip 
 (`GET /api/dumps/{id}/trip`) and its size, and in Chromium, cold (a fresh browser context: empty
 cache) and warm (a second visit in the same context), each several rounds: the time from
 navigation to usable (DRAWN and ANSWERED below), to the basemap drawn, the main thread's task
-time, the page's own marks, what was fetched from the server, and the animation frames the page
-asks for while idle (Leaflet draws on change only: it should ask for none). Wall-clock figures
-on a shared machine wait for a core: the load average is printed beside each visit.
+time, the CPU time all of Chromium's processes used (from /proc: it does not count the waiting for
+a core that the wall clock does), the page's own marks, what was fetched from the server, and the
+animation frames the page asks for while idle (Leaflet draws on change only: it should ask for
+none). Wall-clock figures on a shared machine wait for a core: the load average is printed beside
+each visit.
 
     .venv/bin/python benchmarks/trip_page.py [--scale 1.0] [--rounds 5]
 """
@@ -72,6 +74,32 @@ def task_s(cdp) -> float:
     return metrics["TaskDuration"]
 
 
+def chromium_cpu_s() -> float:
+    """CPU time (user + system) used so far by every Chromium process this benchmark started
+    (the browser, its renderers and GPU process), from /proc: unlike the wall clock it does not
+    grow while a process waits for a core, so it says what the page costs on a busy machine. A
+    process that ended takes its time with it: read it before a page closes."""
+    tick_s = 1 / os.sysconf("SC_CLK_TCK")
+    stats = {}
+    for d in Path("/proc").iterdir():
+        if d.name.isdigit():
+            try:
+                text = (d / "stat").read_text()
+            except OSError:
+                continue
+            comm = text[text.index("(") + 1 : text.rindex(")")]
+            fields = text[text.rindex(")") + 2 :].split()
+            stats[int(d.name)] = (comm, int(fields[1]), int(fields[11]) + int(fields[12]))  # ppid, utime + stime
+    mine, grew = {os.getpid()}, True
+    while grew:  # this process's descendants: the Playwright driver, Chromium under it
+        grew = False
+        for pid, (_, ppid, _) in stats.items():
+            if ppid in mine and pid not in mine:
+                mine.add(pid)
+                grew = True
+    return sum(t for pid, (comm, _, t) in stats.items() if pid in mine and comm.startswith("chrom")) * tick_s
+
+
 def visit(context, url: str) -> dict:
     """One visit: navigation to usable, to the basemap, the page's marks, the main thread's
     task time, what came from the server (requests and bytes) and the idle frames after."""
@@ -94,6 +122,7 @@ def visit(context, url: str) -> dict:
     cdp.on("Network.requestServedFromCache", lambda e: cached.add(e["requestId"]))
     cdp.on("Network.responseReceived", on_response)
     cdp.on("Network.loadingFinished", lambda e: net.__setitem__("bytes", net["bytes"] + e["encodedDataLength"]))
+    cpu0 = chromium_cpu_s()
     t0 = time.perf_counter()
     page.goto(url)
     page.wait_for_function(DRAWN, timeout=120_000)
@@ -103,13 +132,17 @@ def visit(context, url: str) -> dict:
     page.wait_for_function(ANSWERED, timeout=120_000)
     usable_s = time.perf_counter() - t0
     usable_task_s = task_s(cdp)
+    usable_cpu_s = chromium_cpu_s() - cpu0
     page.wait_for_function(BASEMAP, timeout=120_000)
     basemap_s = time.perf_counter() - t0
+    basemap_cpu_s = chromium_cpu_s() - cpu0
     row = {
         "usable_ms": round(usable_s * 1000),
         "basemap_ms": round(basemap_s * 1000),
         "main_thread_ms_to_usable": round(usable_task_s * 1000),
         "main_thread_ms_to_basemap": round(task_s(cdp) * 1000),
+        "chromium_cpu_ms_to_usable": round(usable_cpu_s * 1000),
+        "chromium_cpu_ms_to_basemap": round(basemap_cpu_s * 1000),
         "marks_ms": page.evaluate(MARKS),
         "load_average": round(os.getloadavg()[0], 1),
     }
@@ -133,6 +166,8 @@ def summarise(rows: list[dict]) -> dict:
         "usable_ms": spread("usable_ms"),
         "basemap_ms": spread("basemap_ms"),
         "main_thread_ms_to_usable": spread("main_thread_ms_to_usable"),
+        "chromium_cpu_ms_to_usable": spread("chromium_cpu_ms_to_usable"),
+        "chromium_cpu_ms_to_basemap": spread("chromium_cpu_ms_to_basemap"),
         "load_average": [r["load_average"] for r in rows],
         "visits": rows,
     }

@@ -7,7 +7,8 @@ import { api } from "./api.js";
 import { boardLabel } from "./fleet.js";
 import { duration, esc, num, plural, utc } from "./format.js";
 import { replaceParams } from "./url.js";
-import { TripMap, modeStyle, tileSetting, saveTileSetting, kindStyle, loadBasemap } from "./tripmap.js";
+import { TripMap, modeStyle, tileSetting, saveTileSetting, kindStyle } from "./tripmap.js";
+import { prefetchBasemap } from "./basemap.js";
 import { TripAxis } from "./triptime.js";
 import { EventTable, placeText } from "./eventtable.js";
 import { may } from "./roles.js";
@@ -120,7 +121,7 @@ function legsTableHtml(trip) {
 function tileSettingHtml() {
   const t = tileSetting();
   return `<details class="tile-setting"><summary>Basemap: ${t ? "your tile source" : "built-in, offline"}</summary>
-    <p class="muted">The built-in basemap is Natural Earth at 1:50m (land, coastlines, borders) with GeoNames places of 50,000+ inhabitants: it works offline and nothing is fetched. For street detail, give a tile URL of your own, e.g. a local tile server in front of a PMTiles or MBTiles file (<code>http://127.0.0.1:8080/{z}/{x}/{y}.png</code>). It is kept in this browser only.</p>
+    <p class="muted">The built-in basemap is Natural Earth (land, coastlines, borders; 1:110m for the world, 1:50m when zoomed in) with GeoNames places of 50,000+ inhabitants: it works offline and nothing is fetched. For street detail, give a tile URL of your own, e.g. a local tile server in front of a PMTiles or MBTiles file (<code>http://127.0.0.1:8080/{z}/{x}/{y}.png</code>). It is kept in this browser only.</p>
     <label>Tile URL <input type="url" name="tile-url" size="48" value="${esc(t?.url ?? "")}" placeholder="http://127.0.0.1:8080/{z}/{x}/{y}.png"></label>
     <label>Attribution <input type="text" name="tile-attribution" size="24" value="${esc(t?.attribution ?? "")}"></label>
     <button type="button" name="tile-save">Use</button> <button type="button" name="tile-clear">Built-in only</button></details>`;
@@ -156,7 +157,7 @@ async function mountTrip(el, { match, params }, refresh) {
   const id = Number(match[1]);
   el.innerHTML = `<p class="muted">Loading the trip of dump ${id}…</p>`;
   performance.mark("mrec:trip-mount");
-  loadBasemap().catch(() => {}); // beside the trip's query; the map draws it when both are there
+  prefetchBasemap(); // beside the trip's query; the map draws it when both are there
   /** @type {Trip} */
   let trip;
   /** @type {import("./contract.js").Board[]} */

@@ -9,6 +9,7 @@
 
 import * as L from "../vendor/leaflet/leaflet-src.esm.js";
 import { esc } from "./format.js";
+import { FINE_ZOOM, boxOfBounds, cutBox, featuresIn, loadLevel, loadPlaces, within } from "./basemap.js";
 
 /** Leg modes (transport.motion.MODES): colour, SVG dash pattern and the label in the legend. */
 export const MODES = {
@@ -65,48 +66,8 @@ export function saveTileSetting(value) {
 
 const POINTS_PER_SLICE = 4000; // the basemap's points projected per task (a few ms on a quiet core)
 
-/**
- * A multi-part feature (or bare geometry, as topojson's mesh gives) as one feature per part (a
- * polygon, a line), so it can be drawn in slices. @param {any} g
- */
-function featureParts(g) {
-  const f = g.type === "Feature" ? g : { type: "Feature", properties: {}, geometry: g };
-  const single = { MultiPolygon: "Polygon", MultiLineString: "LineString" }[f.geometry?.type];
-  if (!single) return [f];
-  return f.geometry.coordinates.map((c) => ({ type: "Feature", properties: f.properties || {}, geometry: { type: single, coordinates: c } }));
-}
-
-/** How many positions a GeoJSON coordinates array holds. @param {any[]} c @returns {number} */
-const pointCount = (c) => (Array.isArray(c[0]) ? c.reduce((n, x) => n + pointCount(x), 0) : 1);
-
 /** Resolves once the browser has painted the page as it is now (the next frame, then a task). */
 export const afterPaint = () => new Promise((resolve) => requestAnimationFrame(() => setTimeout(resolve, 0)));
-
-/** @type {Promise<{land: any, borders: any, places: any[]}> | null} */
-let basemapOnce = null;
-
-/** The vendored basemap, fetched once per page from this server (start it early: it is 1.2 MB). */
-export function loadBasemap() {
-  if (!basemapOnce) {
-    const json = (url) =>
-      fetch(url).then((r) => {
-        if (!r.ok) throw new Error(`${url}: ${r.status} ${r.statusText}`);
-        return r.json();
-      });
-    basemapOnce = Promise.all([
-      // beside this module, so under its release path (cached for good: backend/api/static.py)
-      json(new URL("../vendor/basemap/countries-50m.json", import.meta.url)),
-      json(new URL("../vendor/basemap/places.json", import.meta.url)),
-      import("../vendor/topojson-client/index.js"),
-    ]).then(([topo, places, { feature, mesh }]) => ({
-      land: feature(topo, topo.objects.land),
-      borders: mesh(topo, topo.objects.countries, (a, b) => a !== b),
-      places,
-    }));
-    basemapOnce.catch(() => (basemapOnce = null));
-  }
-  return basemapOnce;
-}
 
 /**
  * @typedef {{mode: string, label: string, points: [number, number][]}} MapLeg  points [lat, lon]
@@ -131,56 +92,105 @@ export class TripMap {
     /** @type {Map<number, any>} */
     this.eventMarkers = new Map();
     this.selected = null;
+    /** @type {{level: string, box: any, land: any, borders: any, places: any[], points: number} | null} what is drawn */
     this.basemap = null;
+    /** @type {any[] | null} */
+    this.places = null;
+    /** @type {{land: any, borders: any, points: number} | null} the coarse world, drawn once and kept */
+    this.coarseLayers = null;
+    this._basemapGeneration = 0;
     this.tiles = null;
     this.disposed = false;
-    this._onView = () => this.drawPlaces();
+    this._onView = () => {
+      this.drawPlaces();
+      this.showLevel().catch((err) => console.error("basemap", err));
+    };
     this.map.on("moveend", this._onView);
     this.addLegend();
   }
 
   /**
    * Draw the basemap (built-in, and the configured tile source above it if there is one), after
-   * the page as it is now has been painted, and a slice at a time: projecting the land's 60,000
-   * points was the page's longest task, and a click on the table or the map waited for it. The
-   * trip, the table and the verdict come first; between slices the page answers (issue 14 section 4).
+   * the page as it is now has been painted, in the level of detail of the zoom (basemap.js): the
+   * world at 1:110m, or from FINE_ZOOM on 1:50m cut to the view and around it. Projecting the
+   * whole 1:50m world (80,000 points) was the page's longest task and held back the first click
+   * (issue 14 section 4); the trip, the table and the verdict come first. A zoom or a pan out of
+   * the cut draws the level again (`_onView`).
    */
   async drawBasemap() {
-    const data = await loadBasemap();
+    const places = await loadPlaces();
     await afterPaint();
     if (this.disposed) return;
-    const common = { renderer: this.baseRenderer, interactive: false };
-    // the land's outline is the coastline: one layer, not a second copy of its 60,000 points
-    const land = L.geoJSON(null, { ...common, style: { color: COAST, weight: 1, fill: true, fillColor: LAND, fillOpacity: 1 } }).addTo(this.map);
-    const borders = L.geoJSON(null, { ...common, style: { color: BORDER, weight: 0.8, dashArray: "4 3", fill: false } }).addTo(this.map);
-    if (!(await this.addInSlices(land, data.land)) || !(await this.addInSlices(borders, data.borders))) return;
-    this.basemap = { land, borders, places: data.places };
+    this.places = places;
     this.map.attributionControl.setPrefix("Leaflet");
     this.map.attributionControl.addAttribution("Natural Earth (world-atlas) · places: GeoNames");
     const tiles = tileSetting();
     if (tiles) this.tiles = L.tileLayer(tiles.url, { attribution: esc(tiles.attribution), maxZoom: 19 }).addTo(this.map);
-    this.overlay.bringToFront?.();
-    this.drawPlaces();
-    performance.mark("mrec:trip-basemap-drawn"); // benchmarks/trip_page.py reads it
+    await this.showLevel();
   }
 
   /**
-   * Add a GeoJSON feature's parts to `group` about POINTS_PER_SLICE points per task, giving the
-   * page back between slices. False: the map was disposed meanwhile.
-   * @param {any} group an L.GeoJSON on the map @param {any} geojson a Feature or FeatureCollection
+   * The level of detail this view needs, drawn unless it is drawn already: the coarse world
+   * (kept once drawn), or the fine level cut to a box around the view. The layers drawn before
+   * stay until the new ones are complete, so the map never shows no land.
    */
-  async addInSlices(group, geojson) {
-    let points = 0;
-    for (const part of (geojson.type === "FeatureCollection" ? geojson.features : [geojson]).flatMap(featureParts)) {
-      group.addData(part);
-      points += pointCount(part.geometry.coordinates);
-      if (points >= POINTS_PER_SLICE) {
-        points = 0;
-        await new Promise((resolve) => setTimeout(resolve, 0));
-        if (this.disposed) return false;
+  async showLevel() {
+    if (!this.places || this.disposed) return;
+    const fine = this.map.getZoom() >= FINE_ZOOM;
+    const shown = this.basemap;
+    if (!fine && shown?.level === "coarse") return;
+    if (fine && shown?.level === "fine" && within(boxOfBounds(this.map.getBounds()), shown.box)) return;
+    const generation = (this._basemapGeneration = (this._basemapGeneration || 0) + 1);
+    const lv = await loadLevel(fine ? "fine" : "coarse");
+    if (this.disposed || generation !== this._basemapGeneration) return;
+    const box = fine ? cutBox(this.map.getBounds()) : null;
+    const drawn = !fine && this.coarseLayers ? this.coarseLayers : await this.buildLayers(featuresIn(lv, box), generation);
+    if (!drawn || this.disposed || generation !== this._basemapGeneration) return;
+    if (!fine) this.coarseLayers = drawn;
+    if (shown && shown.land !== drawn.land) {
+      if (shown.level === "coarse") {
+        shown.land.remove();
+        shown.borders.remove();
+      } else {
+        shown.land.clearLayers().remove();
+        shown.borders.clearLayers().remove();
       }
     }
-    return true;
+    if (!this.map.hasLayer(drawn.land)) {
+      drawn.land.addTo(this.map);
+      drawn.borders.addTo(this.map);
+    }
+    this.basemap = { level: lv.level, box, land: drawn.land, borders: drawn.borders, places: this.places, points: drawn.points };
+    this.overlay.bringToFront?.();
+    this.drawPlaces();
+    performance.mark(`mrec:trip-basemap-${lv.level}`);
+    if (!shown) performance.mark("mrec:trip-basemap-drawn"); // benchmarks/trip_page.py reads it
+  }
+
+  /**
+   * The land and border layers of some features, filled about POINTS_PER_SLICE points per task
+   * off the map (so no canvas redraw between slices), giving the page back between slices. Null:
+   * the map was disposed, or a newer view asked for another level, meanwhile.
+   * @param {{land: any[], borders: any[], points: number}} features @param {number} generation
+   */
+  async buildLayers(features, generation) {
+    const common = { renderer: this.baseRenderer, interactive: false };
+    // the land's outline is the coastline: one layer, not a second copy of its points
+    const land = L.geoJSON(null, { ...common, style: { color: COAST, weight: 1, fill: true, fillColor: LAND, fillOpacity: 1 } });
+    const borders = L.geoJSON(null, { ...common, style: { color: BORDER, weight: 0.8, dashArray: "4 3", fill: false } });
+    let points = 0;
+    for (const [group, parts] of [[land, features.land], [borders, features.borders]]) {
+      for (const part of parts) {
+        group.addData(part);
+        points += part.geometry.coordinates.flat(1).length;
+        if (points >= POINTS_PER_SLICE) {
+          points = 0;
+          await new Promise((resolve) => setTimeout(resolve, 0));
+          if (this.disposed || generation !== this._basemapGeneration) return null;
+        }
+      }
+    }
+    return { land, borders, points: features.points };
   }
 
   /** Label the largest places in view that do not overlap (about one per 150 x 24 px). */
@@ -192,7 +202,7 @@ export class TripMap {
     const minPop = zoom <= 3 ? 3e6 : zoom <= 5 ? 5e5 : zoom <= 7 ? 1.5e5 : 0;
     const taken = new Set();
     let n = 0;
-    for (const [lon, lat, pop, name] of this.basemap.places) {
+    for (const [lon, lat, pop, name] of this.places) {
       if (pop < minPop) break; // largest first
       if (!bounds.contains([lat, lon])) continue;
       const p = this.map.latLngToContainerPoint([lat, lon]);

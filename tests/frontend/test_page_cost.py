@@ -79,5 +79,12 @@ def test_the_fleet_page_loads_no_map_and_no_3d_viewer(server, make_page):
     net = Network(rp.page)
     rp.page.goto(f"{server.url}/#/")
     rp.page.wait_for_selector("#boards .body .empty, #boards-table")
-    for code in ("leaflet-src.esm.js", "countries-50m.json", "viewer3d.js", "uPlot.esm.js", "trip.js"):
+    for code in (
+        "leaflet-src.esm.js",
+        "countries-50m.json",
+        "countries-110m.json",
+        "viewer3d.js",
+        "uPlot.esm.js",
+        "trip.js",
+    ):
         assert not any(u.endswith(code) for u in net.urls()), f"the fleet page loaded {code}"

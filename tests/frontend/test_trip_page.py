@@ -40,11 +40,16 @@ def test_the_map_draws_the_basemap_and_every_leg_offline(site, make_page, output
 
     # the basemap: Natural Earth land polygons on the canvas, borders and coastlines
     drawn = page.evaluate(
-        """() => { const b = window.mrec.trip.map.basemap;
+        """() => { const m = window.mrec.trip.map, b = m.basemap;
              const parts = (g) => g.getLayers().reduce((n, l) => n + l.getLatLngs().length, 0);
-             return {land: parts(b.land), borders: parts(b.borders), places: b.places.length}; }"""
+             return {land: parts(b.land), borders: parts(b.borders), places: b.places.length,
+                     level: b.level, zoom: m.map.getZoom(), points: b.points}; }"""
     )
-    assert drawn["land"] > 100 and drawn["borders"] > 0 and drawn["places"] > 1000, drawn
+    assert drawn["land"] > 0 and drawn["places"] > 1000, drawn  # borders only where the cut has any
+    # levels of detail (js/basemap.js): zoomed in to the trip, Natural Earth 1:50m cut to the
+    # view and around it, a fraction of the whole 1:50m world's 80,617 points
+    assert drawn["zoom"] >= 4 and drawn["level"] == "fine", drawn
+    assert drawn["points"] < 40_000, drawn
     # the canvas holds land (not only the water background) where the trip is
     land_pixels = page.evaluate(
         """() => { const c = document.querySelector('.trip-map canvas'); const g = c.getContext('2d');
@@ -280,3 +285,29 @@ def test_the_trip_page_downloads_its_pdf_report(site, make_page):
     with open(download.value.path(), "rb") as f:
         assert f.read(5) == b"%PDF-"
     assert rp.outside_requests() == [] and rp.errors == []
+
+
+def test_the_basemap_draws_the_detail_the_zoom_needs(site, make_page):
+    """Zoomed out to the world the map draws Natural Earth 1:110m, all of it; zoomed back in,
+    1:50m cut around the view; a pan out of the cut draws the cut again, so land is there."""
+    rp = make_page(1280, 900)
+    page = open_trip(rp, site)
+    level = "() => { const b = window.mrec.trip.map.basemap; return b && `${b.level}:${b.land.getLayers().length}`; }"
+    fine_box = page.evaluate("() => window.mrec.trip.map.basemap.box")
+    page.evaluate("() => { window.mrec.trip.map.map.setZoom(2, {animate: false}); }")
+    page.wait_for_function("() => window.mrec.trip.map.basemap.level === 'coarse'")
+    coarse = page.evaluate(level)
+    assert int(coarse.split(":")[1]) > 100, coarse  # the whole world's land polygons
+    assert page.evaluate("() => window.mrec.trip.map.basemap.borders.getLayers().length") > 10
+    page.evaluate("() => { window.mrec.trip.map.map.setZoom(7, {animate: false}); }")
+    page.wait_for_function("() => window.mrec.trip.map.basemap.level === 'fine'")
+    # far east of the first cut: the cut follows the view
+    page.evaluate(
+        f"() => {{ window.mrec.trip.map.map.panTo([{fine_box['north']}, {fine_box['east'] + 20}], {{animate: false}}); }}"
+    )
+    page.wait_for_function(
+        "(east) => { const b = window.mrec.trip.map.basemap; return b.level === 'fine' && b.box.east > east; }",
+        arg=fine_box["east"],
+    )
+    assert rp.errors == [], rp.errors
+    assert rp.outside_requests() == [], rp.outside_requests()
