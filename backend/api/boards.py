@@ -39,6 +39,7 @@ class StatusOut(BaseModel):
 
 class Board(BaseModel):
     serial: int
+    fleet_id: int = Field(description="the fleet it belongs to: the caller's role there decides what they may do to it")
     name: str | None
     notes: str
     created_at: str
@@ -95,6 +96,7 @@ class CalibrationPut(BaseModel):
 def _board(row: dict) -> Board:
     return Board(
         serial=row["serial"],
+        fleet_id=row["fleet_id"],
         name=row["name"],
         notes=row["notes"],
         created_at=row["created_at"],

@@ -7,10 +7,11 @@ import { api } from "./api.js";
 import { boardLabel } from "./fleet.js";
 import { duration, esc, num, plural, utc } from "./format.js";
 import { replaceParams } from "./url.js";
-import { TripMap, modeStyle, tileSetting, saveTileSetting, kindStyle, loadBasemap } from "./tripmap.js";
+import { TripMap, modeStyle, tileSetting, saveTileSetting, kindStyle } from "./tripmap.js";
+import { prefetchBasemap } from "./basemap.js";
 import { TripAxis } from "./triptime.js";
 import { EventTable, placeText } from "./eventtable.js";
-import { store } from "./store.js";
+import { may } from "./roles.js";
 
 /**
  * @typedef {import("./contract.js").Trip} Trip
@@ -86,16 +87,13 @@ export function profileSourceText(trip) {
   }[trip.profile_source];
 }
 
-/** May whoever is signed in set a dump's profile? (an admin somewhere; the server decides per fleet) */
-function canEditDump() {
-  const me = store.get().user;
-  return Boolean(me && me.kind !== "share" && me.fleets.some((f) => f.role === "admin"));
-}
+/** May whoever is signed in set this trip's dump's profile? (an admin of its fleet) @param {Trip} trip */
+const canEditDump = (trip) => may("dump.edit", trip.fleet_id);
 
 /** The profile that applies and from where; for an admin, a choice of the dump's own. @param {Trip} trip */
 function profileHtml(trip) {
   const head = `Judged by the <b class="profile-name">${esc(trip.profile.name)}</b> profile, <span class="profile-source" data-source="${esc(trip.profile_source)}">${esc(profileSourceText(trip))}</span>`;
-  if (!canEditDump() || trip.dump_id == null) return `<div class="profile-setting" data-testid="profile">${head}.</div>`;
+  if (!canEditDump(trip) || trip.dump_id == null) return `<div class="profile-setting" data-testid="profile">${head}.</div>`;
   const own = trip.dump_profile ?? "";
   return `<div class="profile-setting" data-testid="profile">${head}. <label>This dump's profile
       <select name="dump-profile"><option value=""${own ? "" : " selected"}>its board's (${esc(trip.board_profile)})</option></select></label>
@@ -123,7 +121,7 @@ function legsTableHtml(trip) {
 function tileSettingHtml() {
   const t = tileSetting();
   return `<details class="tile-setting"><summary>Basemap: ${t ? "your tile source" : "built-in, offline"}</summary>
-    <p class="muted">The built-in basemap is Natural Earth at 1:50m (land, coastlines, borders) with GeoNames places of 50,000+ inhabitants: it works offline and nothing is fetched. For street detail, give a tile URL of your own, e.g. a local tile server in front of a PMTiles or MBTiles file (<code>http://127.0.0.1:8080/{z}/{x}/{y}.png</code>). It is kept in this browser only.</p>
+    <p class="muted">The built-in basemap is Natural Earth (land, coastlines, borders; 1:110m for the world, 1:50m when zoomed in) with GeoNames places of 50,000+ inhabitants: it works offline and nothing is fetched. For street detail, give a tile URL of your own, e.g. a local tile server in front of a PMTiles or MBTiles file (<code>http://127.0.0.1:8080/{z}/{x}/{y}.png</code>). It is kept in this browser only.</p>
     <label>Tile URL <input type="url" name="tile-url" size="48" value="${esc(t?.url ?? "")}" placeholder="http://127.0.0.1:8080/{z}/{x}/{y}.png"></label>
     <label>Attribution <input type="text" name="tile-attribution" size="24" value="${esc(t?.attribution ?? "")}"></label>
     <button type="button" name="tile-save">Use</button> <button type="button" name="tile-clear">Built-in only</button></details>`;
@@ -159,7 +157,7 @@ async function mountTrip(el, { match, params }, refresh) {
   const id = Number(match[1]);
   el.innerHTML = `<p class="muted">Loading the trip of dump ${id}…</p>`;
   performance.mark("mrec:trip-mount");
-  loadBasemap().catch(() => {}); // beside the trip's query; the map draws it when both are there
+  prefetchBasemap(); // beside the trip's query; the map draws it when both are there
   /** @type {Trip} */
   let trip;
   /** @type {import("./contract.js").Board[]} */
@@ -225,6 +223,7 @@ async function mountTrip(el, { match, params }, refresh) {
   const map = new TripMap(el.querySelector(".trip-map"), { onSelectEvent: select });
   const axis = new TripAxis(el.querySelector(".trip-axis"), { onSelectEvent: select });
   const table = new EventTable(el.querySelector(".event-table"), {
+    fleetId: trip.fleet_id,
     onSelect: select,
     onParams: (s) => {
       const p = new URLSearchParams();
