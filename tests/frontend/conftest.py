@@ -65,12 +65,31 @@ class RecordedPage:
         self.context = context
         self.requests: list[str] = []
         self.errors: list[str] = []
-        context.on("request", lambda r: self.requests.append(r.url))
+        self.pending: set = set()  # the page's fetch/XHR requests not answered yet
+        context.on("request", self._sent)
+        context.on("requestfinished", self.pending.discard)
+        context.on("requestfailed", self.pending.discard)
         self.page = context.new_page()
         # a safety net, not a timing assertion: screenshots of a page with software WebGL in
         # its 3D view wait for a frame from 2 busy cores
         self.page.set_default_timeout(180_000)
         self.page.on("pageerror", lambda e: self.errors.append(str(e)))
+
+    def _sent(self, request) -> None:
+        self.requests.append(request.url)
+        if request.resource_type in ("fetch", "xhr"):
+            self.pending.add(request)
+
+    def wait_requests_answered(self, quiet_s: float = 0.5, guard_s: float = 180.0) -> None:
+        """Until every fetch/XHR the page sent is answered and none follows for quiet_s. Unlike
+        Playwright's "networkidle" it ignores the 3D view's WebSocket and the page's event
+        streams, which stay open; a guard against hangs, not a clock test."""
+        quiet = waited = 0.0
+        while quiet < quiet_s:
+            assert waited < guard_s, f"requests still out after {guard_s:g} s: {[r.url for r in self.pending]}"
+            self.page.wait_for_timeout(100)
+            waited += 0.1
+            quiet = quiet + 0.1 if not self.pending else 0.0
 
     def outside_requests(self) -> list[str]:
         bad = []

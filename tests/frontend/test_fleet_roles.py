@@ -61,12 +61,13 @@ def _board(page, site, serial: int) -> None:
     page.locator("#calibrations").wait_for()
 
 
-def _recording(page, site, rec_id: int) -> None:
+def _recording(rp, site, rec_id: int) -> None:
+    page = rp.page
     page.goto(f"{site['server'].url}/#/recordings/{rec_id}")
     page.wait_for_function("(id) => window.mrec?.recording?.id === id", arg=rec_id)
     page.locator(".exports").wait_for()
     page.locator(".uplot").first.wait_for()
-    page.wait_for_load_state("networkidle")  # the page's last requests answered before it is left
+    rp.wait_requests_answered()  # the page's last requests answered before it is left
 
 
 def _trip(page, site, dump_id: int) -> None:
@@ -93,7 +94,7 @@ def test_an_operator_of_one_fleet_and_viewer_of_another_gets_each_fleets_control
     _board(page, site, _box_serial(site))
     expect(page.locator("#calibrations label.button")).to_be_visible()
     expect(page.locator("#board-edit")).to_be_hidden()
-    _recording(page, site, box["recording_ids"][0])
+    _recording(rp, site, box["recording_ids"][0])
     expect(page.locator("#share-button")).to_be_visible()
     _trip(page, site, box["id"])
     assert page.locator("#events-table tbody tr[data-event]").count() > 0, "the storage box's trip has events"
@@ -105,7 +106,7 @@ def test_an_operator_of_one_fleet_and_viewer_of_another_gets_each_fleets_control
     expect(page.locator("#calibrations label.button")).to_be_hidden()
     expect(page.locator("#board-edit")).to_be_hidden()
     expect(page.locator("#calibrations")).to_have_class("panel read-only")
-    _recording(page, site, other["recording_ids"][0])
+    _recording(rp, site, other["recording_ids"][0])
     expect(page.locator("#share-button")).to_have_count(0)
     expect(page.locator(".exports a[download]").first).to_be_visible()  # a viewer exports
     _trip(page, site, other["id"])
@@ -117,7 +118,7 @@ def test_an_operator_of_one_fleet_and_viewer_of_another_gets_each_fleets_control
         _trip(page, site, box["id"])
         assert page.locator("#events-table tbody tr[data-event]").count() > 0
         expect(page.locator("#events-table input[name=reviewed]")).to_have_count(0)
-        _recording(page, site, box["recording_ids"][0])
+        _recording(rp, site, box["recording_ids"][0])
         expect(page.locator("#share-button")).to_have_count(0)
         _board(page, site, _box_serial(site))
         expect(page.locator("#calibrations label.button")).to_be_hidden()

@@ -79,7 +79,7 @@ def test_each_role_sees_what_it_may_use_and_nothing_else(site, role, make_page):
         "(id) => window.mrec && window.mrec.recording && window.mrec.recording.id === id", arg=site["recording_id"]
     )
     page.locator(".uplot").first.wait_for()
-    page.wait_for_load_state("networkidle")  # the page's last requests answered before it is left
+    rp.wait_requests_answered()  # the page's last requests answered before it is left
 
     page.goto(server.url + "/#/admin")
     if role == "admin":
