@@ -45,6 +45,7 @@ from fusion.calibration import Calibration
 from fusion.chunked import REFERENCE_WAIT_S, ChunkedFusion
 from fusion.columns import FUSED_COLUMNS
 from fusion.conversion import calibrated_samples
+from fusion.live_kernel import LiveCounts
 from fusion.samples import Samples
 from ingest.records import GPS_DTYPE
 
@@ -167,6 +168,7 @@ class LiveFuser:
         self.rate_hz = float(rate_hz)
         self.calibration = calibration if calibration is not None else Calibration.identity(self.board_serial)
         self.calibration_id = calibration_id
+        self._counts = LiveCounts(self.calibration)  # the compiled conversion (fusion.live_kernel)
         self.start_utc_ms = int(start_utc_ms)
         # as fuse_segment() does for a dump: the board's noise figures at its rate
         self.engine = ChunkedFusion(FilterParams.for_board(self.rate_hz), p_ref_pa=p_ref_pa, hide_unknown_heading=False)
@@ -228,13 +230,14 @@ class LiveFuser:
 
     def _samples(self, t: np.ndarray, records: np.ndarray, gps: list) -> Samples:
         """The records in SI units, as `fusion.conversion.samples_from_segment` converts a dump
-        (the board's calibration), each GPS record placed at the record it goes with."""
+        (the board's calibration, one compiled call: `fusion.live_kernel`), each GPS record placed
+        at the record it goes with."""
         n = t.shape[0]
         at = [k for k, g in enumerate(gps) if g is not None]
         fixes = np.array([gps[k] for k in at], dtype=GPS_DTYPE)
         utc = np.zeros(n, dtype=np.int64)
         utc[at] = fixes["utc_ms"]
-        return calibrated_samples(t, self.calibration.apply_counts(records), fixes, np.array(at, dtype=np.int64), utc)
+        return calibrated_samples(t, self._counts.convert(records), fixes, np.array(at, dtype=np.int64), utc)
 
     def _utc_column(self, t: np.ndarray, s: Samples) -> np.ndarray:
         """utc_ms of each row on the run's clock as it stood when the row was made: the host's

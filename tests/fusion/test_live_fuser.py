@@ -122,3 +122,51 @@ def test_batches_of_any_size_give_the_record_by_record_rows():
         b = np.array([r[name] for r in batched], dtype=float)
         np.testing.assert_allclose(b, a, rtol=0, atol=1e-9, equal_nan=True, err_msg=name)
     assert one.clock() == many.clock() and one.altitude_reference == many.altitude_reference
+
+
+def test_a_calibrated_board_converts_as_the_dump_path_in_any_batch():
+    """The live conversion (fusion.live_kernel, compiled) against the dump's (`samples_from_segment`,
+    numpy): a calibration with cross-axis terms, offsets, g-sensitivity, the redundant X channel
+    and a pitot zero, record by record and in batches of 1 to 200."""
+    from fusion.calibration.model import LinearCalibration, RedundantAxis
+
+    rng = np.random.default_rng(6)
+    sensors, fixes = _records(900, rng)
+    off = lambda scale: np.eye(3) + rng.normal(0, scale, (3, 3))  # noqa: E731
+    cal = Calibration(
+        board_serial=SERIAL,
+        acc=LinearCalibration(J=off(0.01), E=rng.normal(0, 0.05, 3)),
+        gyro=LinearCalibration(J=off(0.01), E=rng.normal(0, 0.005, 3)),
+        gyro_g_sens=rng.normal(0, 5e-4, (3, 3)),
+        mag=LinearCalibration(J=off(0.02), E=rng.normal(0, 3.0, 3)),
+        acc_x2=RedundantAxis(p=np.array([0.99, 0.01, 0.0]), b=0.02, weight=0.5, tolerance_mps2=0.3),
+        diff_pressure_offset_pa=1.5,
+    )
+    t = (sensors["tick"] - sensors["tick"][0]) / RATE
+    gps = np.array([fixes[k] for k in sorted(fixes)], dtype=GPS_DTYPE)
+    seg = Segment(SERIAL, 1, 0, int(sensors["tick"][0]), RATE, Trigger.MANUAL, 0, sensors, gps)
+    dump = samples_from_segment(seg, cal)
+    one = LiveFuser(board_serial=SERIAL, rate_hz=RATE, calibration=cal)
+    single = [one.push(float(t[k]), sensors[k], fixes.get(k)) for k in range(len(t))]
+    many = LiveFuser(board_serial=SERIAL, rate_hz=RATE, calibration=cal)
+    batched, k, sizes = [], 0, (200, 1, 2, 37, 120, 5)
+    for i in range(len(t)):
+        if k >= len(t):
+            break
+        idx = list(range(k, min(len(t), k + sizes[i % len(sizes)])))
+        batched += many.push_many(t[idx], sensors[idx], [fixes.get(j) for j in idx])
+        k = idx[-1] + 1
+    columns = {
+        "gyro_x_dps": np.degrees(dump.gyro_rps[:, 0]),
+        "gyro_z_dps": np.degrees(dump.gyro_rps[:, 2]),
+        "acc_x_mps2": dump.acc_mps2[:, 0],
+        "acc_y_mps2": dump.acc_mps2[:, 1],
+        "mag_z_ut": dump.mag_ut[:, 2],
+        "diff_pressure_pa": dump.diff_pressure_pa,
+    }
+    for name, want in columns.items():
+        np.testing.assert_allclose([r[name] for r in single], want, rtol=0, atol=1e-9, err_msg=name)
+    for name in single[0]:
+        a = np.array([r[name] for r in single], dtype=float)
+        b = np.array([r[name] for r in batched], dtype=float)
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-9, equal_nan=True, err_msg=name)
