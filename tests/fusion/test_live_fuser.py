@@ -51,6 +51,16 @@ def _records(n: int, rng) -> tuple[np.ndarray, dict[int, np.void]]:
     return s, fixes
 
 
+def _in_batches(fuser: LiveFuser, t, sensors, fixes, sizes) -> list[dict]:
+    """The rows of `fuser.push_many` over the records in batches of the sizes, in turn."""
+    rows, k, i = [], 0, 0
+    while k < len(t):
+        idx = list(range(k, min(len(t), k + sizes[i % len(sizes)])))
+        rows += fuser.push_many(t[idx], sensors[idx], [fixes.get(j) for j in idx])
+        k, i = idx[-1] + 1, i + 1
+    return rows
+
+
 def test_live_rows_equal_the_batch_forward_pass():
     rng = np.random.default_rng(1)
     sensors, fixes = _records(1500, rng)
@@ -109,13 +119,7 @@ def test_batches_of_any_size_give_the_record_by_record_rows():
     one = LiveFuser(board_serial=SERIAL, rate_hz=RATE, start_utc_ms=1_796_999_990_000)
     single = [one.push(float(t[k]), sensors[k], fixes.get(k)) for k in range(len(t))]
     many = LiveFuser(board_serial=SERIAL, rate_hz=RATE, start_utc_ms=1_796_999_990_000)
-    batched, k, sizes = [], 0, (1, 7, 50, 3, 200, 13, 120)
-    for i in range(len(t)):
-        if k >= len(t):
-            break
-        idx = list(range(k, min(len(t), k + sizes[i % len(sizes)])))
-        batched += many.push_many(t[idx], sensors[idx], [fixes.get(j) for j in idx])
-        k = idx[-1] + 1
+    batched = _in_batches(many, t, sensors, fixes, (1, 7, 50, 3, 200, 13, 120))
     assert len(batched) == len(single)
     for name in [*single[0]]:
         a = np.array([r[name] for r in single], dtype=float)
@@ -149,13 +153,7 @@ def test_a_calibrated_board_converts_as_the_dump_path_in_any_batch():
     one = LiveFuser(board_serial=SERIAL, rate_hz=RATE, calibration=cal)
     single = [one.push(float(t[k]), sensors[k], fixes.get(k)) for k in range(len(t))]
     many = LiveFuser(board_serial=SERIAL, rate_hz=RATE, calibration=cal)
-    batched, k, sizes = [], 0, (200, 1, 2, 37, 120, 5)
-    for i in range(len(t)):
-        if k >= len(t):
-            break
-        idx = list(range(k, min(len(t), k + sizes[i % len(sizes)])))
-        batched += many.push_many(t[idx], sensors[idx], [fixes.get(j) for j in idx])
-        k = idx[-1] + 1
+    batched = _in_batches(many, t, sensors, fixes, (200, 1, 2, 37, 120, 5))
     columns = {
         "gyro_x_dps": np.degrees(dump.gyro_rps[:, 0]),
         "gyro_z_dps": np.degrees(dump.gyro_rps[:, 2]),
