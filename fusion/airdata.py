@@ -297,5 +297,25 @@ class CausalAirspeed:
                 rest = np.asarray(self._rest_dp)
                 self.zero_pa = float(np.median(rest))
                 self.floor_pa = self._sigma_floor * _mad_sigma(rest)
+        return floored_airspeed_of_one_mps(dp_pa - self.zero_pa, pressure_pa, temp_c, self.floor_pa)
+
+
+def floored_airspeed_of_one_mps(dp_corrected_pa: float, pressure_pa: float, temp_c: float, floor_pa: float) -> float:
+    """`floored_airspeed_mps` at `air_temperature_c(temp_c, pressure_pa)` for one sample, in plain
+    floats: the live path calls it per record, where numpy's per-call cost on scalars (some 30-100
+    µs a record on this machine) was most of the airspeed's time. Same formulas, same numbers
+    (tests/fusion/test_airdata.py)."""
+    if not pressure_pa > 0.0:  # outside the relation's domain: numpy's NaN rules decide
         temp = air_temperature_c(temp_c, pressure_pa)
-        return float(floored_airspeed_mps(dp_pa - self.zero_pa, pressure_pa, temp, self.floor_pa))
+        return float(floored_airspeed_mps(dp_corrected_pa, pressure_pa, temp, floor_pa))
+    if dp_corrected_pa <= floor_pa:
+        return 0.0
+    if math.isfinite(temp_c):
+        temp = temp_c
+    else:
+        alt_m = T0_K / LAPSE_K_PER_M * (1.0 - (pressure_pa / P0_PA) ** (1.0 / _EXP))
+        temp = T0_K - LAPSE_K_PER_M * alt_m - KELVIN
+    k = (GAMMA - 1.0) / GAMMA
+    ratio = max(dp_corrected_pa, 0.0) / pressure_pa + 1.0
+    v2 = 2.0 / k * R_DRY * (temp + KELVIN) * (ratio**k - 1.0)
+    return math.sqrt(v2) if v2 > 0.0 else (v2 if v2 != v2 else 0.0)

@@ -60,11 +60,12 @@ def calibrated_samples(
     placed at the samples `at` (NaN elsewhere); the one place a dump's and a live batch's
     records become Samples."""
     n = t_s.shape[0]
-    g = hardware.gps_to_si(gps)
+    g = hardware.gps_to_si(gps) if gps.shape[0] else None  # most live batches hold no fix
     fields = {}
     for name, key in GPS_FIELDS:
         col = np.full(n, np.nan)
-        col[at] = g[key]
+        if g is not None:
+            col[at] = g[key]
         fields[name] = col
     return Samples(
         t_s=t_s,

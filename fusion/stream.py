@@ -234,9 +234,10 @@ class LiveFuser:
         at the record it goes with."""
         n = t.shape[0]
         at = [k for k, g in enumerate(gps) if g is not None]
-        fixes = np.array([gps[k] for k in at], dtype=GPS_DTYPE)
+        fixes = np.array([gps[k] for k in at], dtype=GPS_DTYPE) if at else _NO_GPS
         utc = np.zeros(n, dtype=np.int64)
-        utc[at] = fixes["utc_ms"]
+        if at:
+            utc[at] = fixes["utc_ms"]
         return calibrated_samples(t, self._counts.convert(records), fixes, np.array(at, dtype=np.int64), utc)
 
     def _utc_column(self, t: np.ndarray, s: Samples) -> np.ndarray:

@@ -183,3 +183,17 @@ def test_causal_altitude_follows_the_fixes_median():
     assert live.altitude_m(p_site) == pytest.approx(520.0, abs=1e-6)
     live.on_fix(np.nan, 520.0)  # a fix without pressure changes nothing
     assert live.p_ref_pa == pytest.approx(qnh) and np.isnan(live.altitude_m(np.nan))
+
+
+def test_the_one_sample_airspeed_equals_the_vector_formula():
+    """CausalAirspeed's plain-float airspeed (the live path's, per record) against the numpy one."""
+    from fusion.airdata import air_temperature_c, floored_airspeed_mps, floored_airspeed_of_one_mps
+
+    rng = np.random.default_rng(8)
+    dp = np.concatenate([rng.uniform(-50, 3000, 3000), [0.0, 2.0, 2.0000001, np.nan]])
+    p = np.concatenate([rng.uniform(15_000, 115_000, 3000), [95_000.0] * 4])
+    temp = np.where(rng.random(dp.shape[0]) < 0.3, np.nan, rng.uniform(-40, 60, dp.shape[0]))
+    floor = 2.0
+    want = floored_airspeed_mps(dp, p, air_temperature_c(temp, p), floor)
+    got = np.array([floored_airspeed_of_one_mps(*v, floor) for v in zip(dp, p, temp)])
+    np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-12, equal_nan=True)
