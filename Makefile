@@ -14,6 +14,7 @@ $(STAMP): pyproject.toml
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet --upgrade pip
 	$(BIN)/pip install --quiet -e '.[dev]'
+	$(BIN)/python -c "from backend.usecases.fusion import warm_up; print(f'fusion compiled in {warm_up():.0f} s')"
 	touch $(STAMP)
 
 install: $(STAMP)

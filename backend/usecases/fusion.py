@@ -91,8 +91,20 @@ def warm_up() -> float:
             gps_course_deg=0.0 * fix,
         )
     )
+    _warm_live()
     nearest_place(30.5, 114.3)  # the gazetteer's table loads once per process (seconds)
     return time.monotonic() - t0
+
+
+def _warm_live() -> None:
+    """The live path's compiled conversion and forward filter (fusion.live_kernel, numba's cache
+    on disk): compiled here once, no live stream waits for the compiler."""
+    import numpy as np
+
+    from fusion.stream import LiveFuser
+    from ingest.records import SENSOR_DTYPE
+
+    LiveFuser(board_serial=0, rate_hz=100.0).push_many(np.array([0.0, 0.01]), np.zeros(2, SENSOR_DTYPE), [None, None])
 
 
 class _Progress:

@@ -29,7 +29,19 @@ def test_the_compiled_functions_use_that_cache():
     if not jit.NUMBA_ENABLED:
         pytest.skip("MREC_NO_NUMBA: nothing is compiled")
     from fusion.attitude import forward_compact
+    from fusion.live_kernel import counts_to_si
     from fusion.smoother import smooth
 
-    for dispatcher in (forward_compact, smooth):
+    for dispatcher in (forward_compact, smooth, counts_to_si):
         assert dispatcher._cache._cache_path.startswith(jit.cache_dir())
+
+
+def test_the_warm_up_compiles_the_live_conversion():
+    """`make install` and a worker's start run warm_up: the live kernel must be among what it compiles."""
+    if not jit.NUMBA_ENABLED:
+        pytest.skip("MREC_NO_NUMBA: nothing is compiled")
+    from backend.usecases.fusion import _warm_live
+    from fusion.live_kernel import counts_to_si
+
+    _warm_live()
+    assert counts_to_si.signatures  # compiled (or loaded from the cache) for the live records
