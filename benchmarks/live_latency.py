@@ -81,9 +81,20 @@ SERVER = """
 import sys, uvicorn
 from backend.app import create_app
 from backend.settings import load_settings
-app = create_app(load_settings(sys.argv[1]))
+app = create_app(load_settings(sys.argv[1], serial_ports=tuple(sys.argv[3:])))  # the boards' ptys
 uvicorn.run(app, host="127.0.0.1", port=int(sys.argv[2]), log_level="warning")
 """
+
+
+def _admin_cookies(data_dir: str) -> dict[str, str]:
+    """A signed-in admin's session cookie for the service on data_dir (the test kit's way: made
+    through the use cases before the service starts)."""
+    sys.path.insert(0, str(ROOT / "tests"))
+    from server_testkit import admin_session
+
+    from backend.settings import load_settings
+
+    return admin_session(load_settings(data_dir))
 
 
 def _cpu_s(pid: int) -> float:
@@ -93,10 +104,32 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def _stop_streams(client: httpx.Client, sessions: dict) -> bool:
+    """Stop every stream at once (one request each from its own thread): a service behind its
+    queues takes up to its 60 s guard per session, which one after the other made an overloaded
+    16-board run last a quarter of an hour. True when a stop failed (the run was overloaded)."""
+    failed = []
+
+    def stop(sid: str) -> None:
+        try:
+            client.delete(f"/api/live/sessions/{sid}/stream").raise_for_status()
+        except httpx.HTTPError:
+            failed.append(sid)
+
+    threads = [threading.Thread(target=stop, args=(sid,)) for sid in sessions]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    return bool(failed)
+
+
 def run(n_boards: int, seconds: float, baud: int, warmup_s: float = 3.0) -> dict:
     work = tempfile.mkdtemp(prefix="mrec-live-bench-")
     port = _free_port()
-    server = subprocess.Popen([sys.executable, "-c", SERVER, os.path.join(work, "data"), str(port)], cwd=ROOT)
+    cookies = _admin_cookies(os.path.join(work, "data"))
+    links = [str(Path(work) / f"ttyBENCH{i}") for i in range(n_boards)]  # where _boards_process puts them
+    server = subprocess.Popen([sys.executable, "-c", SERVER, os.path.join(work, "data"), str(port), *links], cwd=ROOT)
     parent, child = mp.Pipe()
     stop = mp.Event()
     sent_path = os.path.join(work, "sent.json")
@@ -105,7 +138,7 @@ def run(n_boards: int, seconds: float, baud: int, warmup_s: float = 3.0) -> dict
     try:
         ports = parent.recv()
         base = f"http://127.0.0.1:{port}"
-        with httpx.Client(base_url=base, timeout=60) as client:
+        with httpx.Client(base_url=base, timeout=60, cookies=cookies) as client:
             deadline = time.monotonic() + 60
             while True:
                 try:
@@ -121,7 +154,11 @@ def run(n_boards: int, seconds: float, baud: int, warmup_s: float = 3.0) -> dict
                 r.raise_for_status()
                 sessions[r.json()["id"]] = p
             arrivals: list[tuple[str, int, int]] = []
-            ws = websockets.sync.client.connect(f"ws://127.0.0.1:{port}/api/live/ws", max_size=None)
+            ws = websockets.sync.client.connect(
+                f"ws://127.0.0.1:{port}/api/live/ws",
+                max_size=None,
+                additional_headers={"Cookie": "; ".join(f"{k}={v}" for k, v in cookies.items())},
+            )
             done = threading.Event()
 
             def reader() -> None:
@@ -149,11 +186,7 @@ def run(n_boards: int, seconds: float, baud: int, warmup_s: float = 3.0) -> dict
                 statuses = [client.get(f"/api/live/sessions/{sid}").json() for sid in sessions]
             except httpx.HTTPError:  # too far behind to answer: an overloaded run, reported as such
                 statuses, overloaded = [], True
-            for sid in sessions:
-                try:
-                    client.delete(f"/api/live/sessions/{sid}/stream")
-                except httpx.HTTPError:
-                    overloaded = True
+            overloaded = _stop_streams(client, sessions) or overloaded
             ws.close()
             t.join(5)
     finally:

@@ -12,6 +12,7 @@ Run: .venv/bin/python benchmarks/live_record_cost.py
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import time
@@ -72,6 +73,51 @@ def _recorder_columns(rows: list[dict]) -> float:
     return (time.process_time() - t0) / len(rows)
 
 
+def _best_us(f, calls: int) -> float:
+    """CPU µs per call of f, best of 5 runs of `calls` (the least disturbed by the machine's load)."""
+    best = math.inf
+    for _ in range(5):
+        t0 = time.process_time()
+        for _ in range(calls):
+            f()
+        best = min(best, time.process_time() - t0)
+    return 1e6 * best / calls
+
+
+def _steps_side_by_side(sensors) -> list[str]:
+    """The compiled steps against the numpy code they replace, alternated in this process on the
+    same input (so the machine's load falls on both): a call of 2 records' conversion, and one
+    record's airspeed."""
+    from fusion import airdata
+    from fusion.calibration import Calibration
+    from fusion.live_kernel import LiveCounts
+
+    cal = Calibration.identity(77)
+    counts, two = LiveCounts(cal), sensors[:2]
+    counts.convert(two)  # loaded from numba's cache before timing
+
+    def numpy_airspeed():
+        temp = airdata.air_temperature_c(20.0, 95_000.0)
+        return float(airdata.floored_airspeed_mps(40.0, 95_000.0, temp, 2.0))
+
+    pairs = [
+        ("conversion of 2 records", lambda: cal.apply_counts(two), lambda: counts.convert(two)),
+        (
+            "airspeed of 1 record",
+            numpy_airspeed,
+            lambda: airdata.floored_airspeed_of_one_mps(40.0, 95_000.0, 20.0, 2.0),
+        ),
+    ]
+    lines = ["| step | numpy (before) | compiled or plain floats (now) |", "|---|---:|---:|"]
+    for name, before, now in pairs:
+        b, a = [], []
+        for _ in range(3):
+            b.append(_best_us(before, 500))
+            a.append(_best_us(now, 500))
+        lines.append(f"| {name} | {min(b):.1f} µs | {min(a):.1f} µs |")
+    return lines
+
+
 def _ledger(sensors) -> float:
     ledger, t0 = TickLedger(), time.process_time()
     for tick in sensors["tick"].tolist():
@@ -98,6 +144,8 @@ def main() -> None:
     )
     print("| rows for browsers + JSON once | " + " | ".join(f"{1e6 * _wire(rows, b):.0f} µs" for b in BATCHES) + " |")
     print(f"| recorder columns (chunks of 250) | {1e6 * _recorder_columns(rows):.1f} µs |{blank}")
+    print()
+    print("\n".join(_steps_side_by_side(sensors)))
 
 
 if __name__ == "__main__":
