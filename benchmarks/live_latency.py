@@ -78,7 +78,9 @@ def _free_port() -> int:
 
 
 SERVER = """
-import sys, uvicorn
+import os, sys, uvicorn
+if os.environ.get("MREC_BENCH_SWITCH_MS"):  # the GIL's switch interval (Python's default 5 ms)
+    sys.setswitchinterval(float(os.environ["MREC_BENCH_SWITCH_MS"]) / 1000.0)
 from backend.app import create_app
 from backend.settings import load_settings
 app = create_app(load_settings(sys.argv[1], serial_ports=tuple(sys.argv[3:])))  # the boards' ptys
