@@ -17,7 +17,7 @@ import math
 import numpy as np
 
 from fusion.calibration import Calibration
-from fusion.jit import jit
+from fusion.jit import NUMBA_ENABLED, jit
 from ingest import hardware as hw
 
 _GYRO_RPS_PER_LSB = hw.GYRO_DPS_PER_LSB
@@ -100,8 +100,11 @@ class LiveCounts:
             "diff_pressure_pa": np.empty(n),
             "temp_c": np.empty(n),
         }
+        rec = np.ascontiguousarray(records)
+        if not NUMBA_ENABLED:  # the plain-Python run reads fields as attributes, as numba does
+            rec = rec.view(np.recarray)
         counts_to_si(
-            np.ascontiguousarray(records),
+            rec,
             self.params,
             self.x2_on,
             out["gyro_rps"],

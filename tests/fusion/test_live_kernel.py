@@ -4,6 +4,8 @@ and saturated), magnetometer overflow, the ADC's whole range."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -12,6 +14,8 @@ from fusion.calibration.model import LinearCalibration, RedundantAxis
 from fusion.live_kernel import LiveCounts
 from ingest import hardware as hw
 from ingest.records import SENSOR_DTYPE
+
+_REPO = Path(__file__).resolve().parents[2]
 
 
 def _random_records(n: int, rng) -> np.ndarray:
@@ -62,3 +66,20 @@ def test_one_record_and_an_empty_batch():
     assert counts.convert(records[:0])["gyro_rps"].shape == (0, 3)
     one = counts.convert(records[1:2])
     np.testing.assert_allclose(one["acc_mps2"], _full_calibration().apply_counts(records[1:2])["acc_mps2"], rtol=1e-12)
+
+
+def test_the_plain_python_run_gives_the_same_numbers():
+    """MREC_NO_NUMBA=1 runs counts_to_si uncompiled (fusion.jit): the same numbers, not an error."""
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np, sys; sys.path.insert(0, 'tests/fusion');"
+        "import test_live_kernel as T; from fusion.live_kernel import LiveCounts;"
+        "rec = T._random_records(50, np.random.default_rng(2)); cal = T._full_calibration();"
+        "got, want = LiveCounts(cal).convert(rec), cal.apply_counts(rec);"
+        "[np.testing.assert_allclose(v, want[k], rtol=1e-12, atol=1e-12) for k, v in got.items()]"
+    )
+    env = {**__import__("os").environ, "MREC_NO_NUMBA": "1"}
+    done = subprocess.run([sys.executable, "-c", code], env=env, cwd=_REPO, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
