@@ -148,6 +148,10 @@ class Trip(BaseModel):
     )
     dump_profile: ProfileName | None = Field(description="the dump's own profile (null: none set, its board's applies)")
     board_profile: ProfileName = Field(description="its board's profile (the default where none is set)")
+    calibration_id: int | None = Field(
+        description="the calibration its data was fused with when the events were detected (null: "
+        "uncalibrated, the datasheet's nominal values)"
+    )
     verdict: Literal["pass", "fail", "undetermined"]
     counts: EventCounts
     excursions: list[ExcursionOut]
@@ -237,6 +241,7 @@ def trip_model(view: trips.TripView) -> Trip:
         profile_source=view.profile_source,
         dump_profile=view.dump_profile,
         board_profile=view.board_profile,
+        calibration_id=row.get("calibration_id"),
         verdict=ev.verdict,
         counts=EventCounts(**{k: ev.counts.get(k, 0) for k in ("high", "medium", "low", "excursions")}),
         excursions=[ExcursionOut(**x.as_dict()) for x in ev.excursions],

@@ -59,3 +59,11 @@ export function latlon(lat, lon) {
 export function plural(n, word, many) {
   return `${n} ${n === 1 ? word : many || word + "s"}`;
 }
+
+/** The header's calibration fact (issue 12: uncalibrated data says so on every page).
+ * @param {number | null | undefined} calibrationId */
+export function calibrationFact(calibrationId) {
+  return calibrationId != null
+    ? `<span data-testid="calibration">calibration <b>${esc(calibrationId)}</b></span>`
+    : `<span class="badge warn" data-testid="calibration" title="fused with the datasheet's nominal scale factors; the quadrature errors (eqs. 1-3) are not compensated">uncalibrated (nominal datasheet values)</span>`;
+}

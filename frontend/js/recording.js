@@ -7,7 +7,7 @@
 // The charts come from the fields table (fields.json), as on the live page.
 
 import { api } from "./api.js";
-import { esc, utc, duration, clock, num, latlon, plural } from "./format.js";
+import { esc, utc, duration, clock, num, latlon, plural, calibrationFact } from "./format.js";
 import { TimeGroup, panelChart, traceChart, gridSizes, chartPanel, panelsHtml } from "./charts.js";
 import { PANELS, TRACE, SHOWN_FIELDS, FIELD_CHARTS, formatValue, panelsFor, field, fieldChart } from "./fields.js";
 import { burstChart, burstRow, burstFigures, burstReason } from "./burst_chart.js";
@@ -127,7 +127,7 @@ export async function mount(el, { match, params }) {
           <span>duration <b>${esc(duration(rec.duration_s))}</b></span>
           <span><b>${esc(rec.n_samples)}</b> samples at <b>${num(rec.rate_hz, 0)} Hz</b></span>
           <span>trigger <b>${esc(rec.trigger)}</b></span>
-          ${rec.calibration_id != null ? `<span data-testid="calibration">calibration <b>${esc(rec.calibration_id)}</b></span>` : `<span class="badge warn" data-testid="calibration" title="fused with the datasheet's nominal scale factors; the quadrature errors (eqs. 1-3) are not compensated">uncalibrated (nominal datasheet values)</span>`}
+          ${calibrationFact(rec.calibration_id)}
           ${summary.distance_m != null ? `<span>distance <b>${summary.distance_m >= 1000 ? (summary.distance_m / 1000).toFixed(2) + " km" : summary.distance_m.toFixed(0) + " m"}</b></span>` : ""}
           ${damage.records_dropped ? `<span class="warn">${esc(plural(damage.records_dropped, "record"))} lost in damaged pages</span>` : ""}
         </div>${damageHtml(rec.damage_summary)}</div>

@@ -5,7 +5,7 @@
 
 import { api } from "./api.js";
 import { boardLabel } from "./fleet.js";
-import { duration, esc, num, plural, utc } from "./format.js";
+import { calibrationFact, duration, esc, num, plural, utc } from "./format.js";
 import { replaceParams } from "./url.js";
 import { TripMap, modeStyle, tileSetting, saveTileSetting, kindStyle } from "./tripmap.js";
 import { prefetchBasemap } from "./basemap.js";
@@ -183,6 +183,7 @@ async function mountTrip(el, { match, params }, refresh) {
           <span>end <b>${esc(utc(end_utc))}</b></span>
           <span>duration <b>${esc(duration(trip.duration_s))}</b> <span class="muted">(${esc(duration(trip.recorded_s))} recorded)</span></span>
           <span>distance <b>${esc(distanceText(distance))}</b></span>
+          ${calibrationFact(trip.calibration_id)}
           <span><b>${esc(plural(trip.segments.length, "segment"))}</b>, ${esc(plural(trip.legs.length, "leg"))}, ${esc(plural(trip.stops.length, "stop"))}, ${esc(plural(trip.events.length, "event"))}</span>
         </div>${verdictHtml(trip)}${profileHtml(trip)}</div>
       <span class="spacer"></span>

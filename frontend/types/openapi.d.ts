@@ -2910,6 +2910,11 @@ export interface components {
              */
             board_profile: "fragile" | "standard" | "robust";
             /**
+             * Calibration Id
+             * @description the calibration its data was fused with when the events were detected (null: uncalibrated, the datasheet's nominal values)
+             */
+            calibration_id: number | null;
+            /**
              * Verdict
              * @enum {string}
              */

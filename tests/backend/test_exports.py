@@ -176,6 +176,8 @@ def test_uncalibrated_data_is_marked_in_every_export_and_a_calibration_replaces_
     assert before["csv"] is None  # its calibration_id column empty on every row
     assert before["gpx"].startswith("uncalibrated") and before["parquet"].startswith("uncalibrated")
     assert before["geojson"][:2] == (False, None) and before["geojson"][2].startswith("uncalibrated")
+    trip_url = f"/api/dumps/{recs[0]['dump_id']}/trip"
+    assert client.get(trip_url).json()["calibration_id"] is None  # the trip page's mark reads this
 
     cal = json.loads(Calibration.identity(4301).to_json())
     assert client.put("/api/boards/4301/calibration", json=cal).status_code == 200
@@ -189,3 +191,4 @@ def test_uncalibrated_data_is_marked_in_every_export_and_a_calibration_replaces_
         "geojson": (True, cid, f"calibration {cid}"),
         "parquet": f"calibration {cid}",
     }
+    assert client.get(trip_url).json()["calibration_id"] == cid  # detected again on the calibrated data

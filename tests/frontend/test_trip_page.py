@@ -90,6 +90,8 @@ def test_the_map_draws_the_basemap_and_every_leg_offline(site, make_page, output
         for label in span.locator("text").all_text_contents():  # where it fits
             assert label.startswith(f"{kind} ")
     assert page.locator("[data-testid=verdict]").inner_text().startswith(trip["verdict"])
+    assert trip["calibration_id"] is None  # the demo's storage box was never calibrated: the header says so
+    assert page.locator("[data-testid=calibration]").inner_text() == "uncalibrated (nominal datasheet values)"
 
     assert rp.outside_requests() == [], rp.outside_requests()
     assert rp.errors == []
