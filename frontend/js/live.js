@@ -57,6 +57,7 @@ const TEMPLATE = `
   <section id="board-status" class="board-status" aria-label="board status" data-testid="board-status" aria-live="polite">
     <span class="status-item"><span id="st-dot" class="dot dot-off"></span><b id="st-state" data-testid="state">not connected</b></span>
     <span class="status-item">board <b id="st-board">–</b></span>
+    <span class="status-item" title="the board's current calibration; a stream is fused with the one the board had when Start was pressed">calibration <b id="st-calibration" data-testid="calibration">–</b></span>
     <span class="status-item">rate <b id="st-rate">–</b></span>
     <span class="status-item">records <b id="st-records" data-testid="records">0</b></span>
     <span class="status-item">CRC errors <b id="st-crc" data-testid="crc-errors">0</b></span>
@@ -193,9 +194,9 @@ export function mount(el) {
    * What the connected board measures (issue 15 item 11): airspeed only where a pitot is fitted
    * (the board's `measures_airspeed`). Unknown until the board says who it is, and false for a
    * board the store has not seen: its differential-pressure noise is not drawn as airspeed.
-   * @type {{serial: number | null, known: boolean, measures_airspeed: boolean}}
+   * @type {{serial: number | null, known: boolean, measures_airspeed: boolean, calibration_version: number | null}}
    */
-  const boardFlags = { serial: null, known: false, measures_airspeed: false };
+  const boardFlags = { serial: null, known: false, measures_airspeed: false, calibration_version: null };
   /** @type {import("./fields.js").Panel[]} the panels as drawn, without what the board does not measure */
   let panels = panelsFor(boardFlags);
 
@@ -280,17 +281,29 @@ export function mount(el) {
     const ask = `${serial}:${s?.recording_id != null}`;
     if (ask === boardAsked || (serial === boardFlags.serial && boardFlags.known)) return;
     boardAsked = ask;
-    if (serial !== boardFlags.serial) Object.assign(boardFlags, { serial, known: false, measures_airspeed: false });
+    if (serial !== boardFlags.serial) Object.assign(boardFlags, { serial, known: false, measures_airspeed: false, calibration_version: null });
     if (serial != null) {
       try {
         const b = await api.board(serial);
         if (boardFlags.serial !== serial || disposed) return;
-        Object.assign(boardFlags, { known: true, measures_airspeed: b.measures_airspeed });
+        Object.assign(boardFlags, { known: true, measures_airspeed: b.measures_airspeed, calibration_version: b.calibration_version });
       } catch (err) {
         if (/** @type {any} */ (err).status !== 404) showError(`board ${serial}: ${err.message}`);
       }
     }
-    if (!disposed) applyBoardFlags();
+    if (!disposed) {
+      applyBoardFlags();
+      showCalibration();
+    }
+  }
+
+  /** Uncalibrated data says so on every page (issue 12): a board never calibrated (or never stored) streams on the datasheet's nominal values. */
+  function showCalibration() {
+    const mark = $("st-calibration");
+    const uncalibrated = boardFlags.serial != null && boardFlags.calibration_version == null;
+    mark.textContent = boardFlags.serial == null ? "–" : uncalibrated ? "uncalibrated (nominal datasheet values)" : `v${boardFlags.calibration_version}`;
+    mark.classList.toggle("badge", uncalibrated);
+    mark.classList.toggle("warn", uncalibrated);
   }
   const trace = traceChart(host(TRACE.id), buffer.track, { width: sz.leftW, height: sz.traceH });
   const viewHost = $("view3d").querySelector(".viewer-frame-wrap");

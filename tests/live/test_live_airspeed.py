@@ -1,7 +1,8 @@
 """Airspeed on the live page only for a board fitted with a pitot (issue 15 item 11), in Debian's
 Chromium: the simulated board (never stored, so no pitot) streams without an airspeed curve and
 says why; an admin ticks "pitot fitted" on the live page and the curve appears (the board's
-setting, through the API); the fleet list's board row shows the same setting and unticks it."""
+setting, through the API); the fleet list's board row shows the same setting and unticks it. The
+page also says the board streams uncalibrated until a calibration is installed (issue 12)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,8 @@ from urllib.parse import urlparse
 import pytest
 from live_testkit import BOARD_SERIAL
 from playwright.sync_api import expect
+
+from fusion.calibration import Calibration
 
 pytestmark = pytest.mark.browser
 
@@ -61,6 +64,8 @@ def test_live_page_shows_airspeed_only_for_a_board_with_a_pitot(page, server, cl
     toggle = page.get_by_test_id("pitot-toggle")
     expect(toggle).not_to_be_checked(timeout=WAIT_MS)
     assert page.evaluate(SPEED_SERIES) == [SPEED]
+    # nor a calibration: the stream is fused on the datasheet's values, and the page says so (issue 12)
+    expect(page.get_by_test_id("calibration")).to_have_text("uncalibrated (nominal datasheet values)", timeout=WAIT_MS)
 
     page.select_option("#rate-select", "50")
     page.click("#start-btn")
@@ -89,7 +94,10 @@ def test_live_page_shows_airspeed_only_for_a_board_with_a_pitot(page, server, cl
     assert client.get(f"/api/boards/{BOARD_SERIAL}").json()["measures_airspeed"] is False
     expect(page).to_have_url(f"{server.url}/#/", timeout=WAIT_MS)  # the switch is not a click on the row (its filter)
 
+    cal = json.loads(Calibration.identity(BOARD_SERIAL).to_json())
+    assert client.put(f"/api/boards/{BOARD_SERIAL}/calibration", json=cal).status_code == 200
     page.goto(f"{server.url}/#/live")
+    expect(page.get_by_test_id("calibration")).to_have_text("v1", timeout=WAIT_MS)  # the board's calibration now
     expect(page.get_by_test_id("unmeasured-note")).to_have_text(
         f"{AIRSPEED}: not measured on this board (no pitot)", timeout=WAIT_MS
     )
