@@ -1,5 +1,6 @@
 """`mrec demo`: what a newcomer runs. A fresh data directory, the dashboard, a fusion
-worker, a simulated board on a pseudo-terminal, and a simulated dump of every scenario."""
+worker, a simulated board on a pseudo-terminal, a bench board for the calibration wizard (posed
+by what the newcomer types into the demo's terminal), and a simulated dump of every scenario."""
 
 from __future__ import annotations
 
@@ -19,6 +20,9 @@ SCENARIO_ORDER = ("calibration-cube", "car-figure8", "aircraft", "storage-box")
 # The demo's live board has a serial of its own: `mrec simulate`'s default board
 # (simulator.DEFAULT_BOARD_SERIAL) would otherwise merge a user's first simulated upload into it.
 LIVE_BOARD_SERIAL = 4200
+# The bench board the calibration wizard is tried on (`mrec board --pty --posed`): a board of its
+# own, so a calibration made on it changes nothing else in the demo.
+BENCH_BOARD_SERIAL = 4201
 WITH_PITOT = {"aircraft"}  # the scenarios whose board has a pitot tube (measures airspeed)
 # the event profile (transport.profiles) of a scenario's board; the others keep the default
 # (standard): the storage box carries instruments, so its drop and tilt fail their limits
@@ -38,9 +42,12 @@ def fresh_dir(path: Path, fail, exit_bad: int) -> Path:
     return path
 
 
-def start_board(data_dir: Path, timeout_s: float = 60.0) -> tuple[subprocess.Popen, str]:
-    """`mrec board --pty` in its own process; returns it and the port path it printed first."""
-    link = data_dir / "board-tty"
+def start_board(data_dir: Path, timeout_s: float = 60.0, *, bench: bool = False) -> tuple[subprocess.Popen, str]:
+    """`mrec board --pty` in its own process; returns it and the port path it printed first.
+    bench=True: the posed bench board (`--posed`), its moves written to the process's stdin and
+    its answers ("pose -z: queued, ...") on the demo's stderr."""
+    link = data_dir / ("bench-tty" if bench else "board-tty")
+    serial = BENCH_BOARD_SERIAL if bench else LIVE_BOARD_SERIAL
     proc = subprocess.Popen(
         [
             sys.executable,
@@ -51,10 +58,12 @@ def start_board(data_dir: Path, timeout_s: float = 60.0) -> tuple[subprocess.Pop
             "--link",
             str(link),
             "--board-serial",
-            str(LIVE_BOARD_SERIAL),
+            str(serial),
+            *(["--posed"] if bench else []),
         ],
+        stdin=subprocess.PIPE if bench else subprocess.DEVNULL,
         stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
+        stderr=None if bench else subprocess.DEVNULL,
         text=True,
     )
     result: list[str] = []
@@ -65,6 +74,17 @@ def start_board(data_dir: Path, timeout_s: float = 60.0) -> tuple[subprocess.Pop
         proc.kill()
         raise RuntimeError("the simulated board did not start")
     return proc, result[0]
+
+
+def forward_moves(typed, bench: subprocess.Popen) -> None:
+    """What the newcomer types into the demo's terminal goes to the bench board, a line at a
+    time, until the terminal or the board closes (no terminal, as under docker: nothing to do)."""
+    try:
+        for line in typed:
+            bench.stdin.write(line)
+            bench.stdin.flush()
+    except (OSError, ValueError):  # the board stopped, or the demo's stdin was closed
+        pass
 
 
 BOARD_NAMES = {
@@ -218,8 +238,23 @@ def register(app: typer.Typer) -> None:
                 raise fail(f"cannot start the simulated board: {exc}", EXIT_IO) from None
             procs.append(board_proc)
             settings = settings.with_serial_port(board_port)
-            settings.save_serial_ports()
             typer.echo(f"mrec demo: simulated board on {board_port} (listed in the dashboard's ports)", err=True)
+            try:
+                bench_proc, bench_port = start_board(path, bench=True)
+            except (RuntimeError, OSError) as exc:
+                sock.close()
+                stop_processes(procs)
+                raise fail(f"cannot start the simulated bench board: {exc}", EXIT_IO) from None
+            procs.append(bench_proc)
+            settings = settings.with_serial_port(bench_port)
+            threading.Thread(target=forward_moves, args=(sys.stdin, bench_proc), daemon=True).start()
+            typer.echo(
+                f"mrec demo: bench board {BENCH_BOARD_SERIAL} on {bench_port} for the calibration wizard: connect it on "
+                "the Live page, press Calibrate, and type its moves here as the page asks: pose -z, turn x, tumble "
+                "(docs/calibration.md)",
+                err=True,
+            )
+            settings.save_serial_ports()
         web = create_app(settings)
         pool = WorkerPool(path, workers).start()
         feeder = threading.Thread(

@@ -15,6 +15,7 @@ import pytest
 from backend_testkit import REPO, free_port, make_dump
 from server_testkit import mrec_cmd, stop_process
 
+from backend.commands.demo import BENCH_BOARD_SERIAL
 from backend.store import connect
 
 
@@ -92,6 +93,7 @@ def test_demo_starts_everything_and_stops_cleanly(tmp_path):
             "demo", "--data-dir", str(demo_dir), "--port", str(port), "--workers", "1", "--duration-scale", "0.05"
         ),
         cwd=REPO,
+        stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
@@ -131,14 +133,23 @@ def test_demo_starts_everything_and_stops_cleanly(tmp_path):
             ]
             assert all(b["calibration_version"] == 1 for b in boards), boards  # each board's own cube session
             health = c.get("/api/health").json()
-            assert health["serial_ports"] == [str(demo_dir.resolve() / "board-tty")]
-            assert (demo_dir / "board-tty").exists()
+            # the live board, and the bench board the calibration wizard is tried on
+            assert health["serial_ports"] == [str(demo_dir.resolve() / t) for t in ("board-tty", "bench-tty")]
+            assert (demo_dir / "board-tty").exists() and (demo_dir / "bench-tty").exists()
             assert c.get("/").status_code == 200
+            proc.stdin.write("pose -z\n")  # typed into the demo's terminal: a move of the bench board
+            proc.stdin.flush()
+            r = run("board", "--port", str(demo_dir / "bench-tty"), "--json")
+            assert r.returncode == 0, r.stderr
+            assert json.loads(r.stdout)["board_serial"] == BENCH_BOARD_SERIAL
     finally:
         proc.send_signal(signal.SIGTERM)
         proc.wait(60)
     assert proc.returncode == 0
-    assert not (demo_dir / "board-tty").exists()  # the board stopped with the demo
+    said = proc.stderr.read()
+    assert f"bench board {BENCH_BOARD_SERIAL} on " in said and "press Calibrate" in said
+    assert "pose -z: queued" in said, said[-2000:]  # the bench board took the move
+    assert not (demo_dir / "board-tty").exists() and not (demo_dir / "bench-tty").exists()  # stopped with the demo
     # A second run empties the demo directory it made, and refuses any other.
     other = tmp_path / "precious"
     other.mkdir()
