@@ -7,7 +7,10 @@ simulator's scenarios (GPS, pitot, slopes) and on the 8 real BROAD trials. The c
 CHUNK_S long (far shorter than the CLI's 65,536 rows), so a file has many window edges: the
 figures are the worst case of many cuts, not of one. LAG_S and LEAD_S in fusion/windowed.py are
 chosen from this table, and TOLERANCE is what it shows at that lag.
+The windows get the pitot's zero from a first pass over the chunks, as the CLI does
+(fusion.windowed.learn_dp_zero_in_chunks).
 Run: .venv/bin/python benchmarks/fixed_lag.py [--lags 10 30 60 120] [--only broad|simulator]
+     [--scenarios aircraft aircraft-climbs]
 Results: docs/benchmarks/fusion.md ("Fixed-lag smoothing").
 """
 
@@ -60,23 +63,25 @@ def differences(whole: dict, windowed: dict) -> dict[str, float]:
 
 def compare(name: str, samples, lags, params=None) -> None:
     from fusion.pipeline import fuse
-    from fusion.windowed import fuse_in_windows
+    from fusion.windowed import fuse_in_windows, learn_dp_zero_in_chunks
 
     whole = fuse(samples, smooth=True, params=params)
+    dp_zero = learn_dp_zero_in_chunks(chunks_of(samples, CHUNK_S))  # the CLI's first pass (None without a pitot)
     for lag in lags:
-        parts = list(fuse_in_windows(chunks_of(samples, CHUNK_S), lag_s=lag, lead_s=lag, params=params))
+        chunks = chunks_of(samples, CHUNK_S)
+        parts = list(fuse_in_windows(chunks, lag_s=lag, lead_s=lag, params=params, dp_zero=dp_zero))
         windowed = {c: np.concatenate([p[c] for p in parts]) for c in COLUMNS}
         d = differences(whole, windowed)
         cells = " | ".join(f"{d[c]:.2g}" if c in d else "" for c in COLUMNS)
         print(f"| {name} | {len(samples):,} | {lag:g} | {cells} |", flush=True)
 
 
-def simulator_samples():
+def simulator_samples(scenarios=SCENARIOS):
     from fusion.attitude import FilterParams
     from fusion.conversion import samples_from_segment
     from simulator import simulate
 
-    for scenario in SCENARIOS:
+    for scenario in scenarios:
         sim = simulate(scenario, seed=SIM_SEED)
         for seg in sim.segments:
             if seg.n_records > 0:
@@ -91,6 +96,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--lags", type=float, nargs="+", default=[10.0, 30.0, 60.0, 120.0])
     ap.add_argument("--only", choices=("broad", "simulator"))
+    ap.add_argument("--scenarios", nargs="+", choices=SCENARIOS, default=SCENARIOS, help="the simulator's, by name")
     a = ap.parse_args()
     print(machine_line())
     print(
@@ -100,7 +106,7 @@ def main() -> None:
     print("|---|---:|---:|" + "---:|" * len(COLUMNS))
     t0 = time.perf_counter()
     if a.only in (None, "simulator"):
-        for name, samples, params in simulator_samples():
+        for name, samples, params in simulator_samples(a.scenarios):
             compare(name, samples, a.lags, params)
     if a.only in (None, "broad"):
         from fusion.samples import Samples

@@ -4,8 +4,11 @@ path in overlapping windows, fusion.windowed).
 
 Each run is a child process (the real CLI) that reports its own peak resident memory
 (getrusage ru_maxrss) as it exits; the input is a level board at 100 Hz with magnetometer,
-static pressure and 1 Hz GPS fixes (tests/fusion/test_chunked.py writes it).
+static pressure and 1 Hz GPS fixes (tests/fusion/test_chunked.py writes it); with --pitot a
+differential pressure too, so the smoothed path reads the file twice (a first pass learns the
+airspeed's zero over the whole file).
 Run: .venv/bin/python benchmarks/fuse_csv_stream.py [--rows 100000 300000 1000000] [--smoothed 100000 300000 1000000]
+     [--pitot]
 Results: docs/benchmarks/fusion.md ("mrec fuse --csv in chunks").
 """
 
@@ -43,22 +46,24 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rows", type=int, nargs="+", default=[100_000, 300_000, 1_000_000])
     ap.add_argument("--smoothed", type=int, nargs="*", default=[100_000, 300_000, 1_000_000])
+    ap.add_argument("--pitot", action="store_true", help="the board has a pitot (diff_pressure_pa)")
     a = ap.parse_args()
     print(
         f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start"
+        + (", with a pitot" if a.pitot else "")
     )
     print("| path | rows | wall s | rows/s | peak MB |")
     print("|---|---:|---:|---:|---:|")
     with tempfile.TemporaryDirectory(prefix="mrec-fuse-csv-") as tmp:
         # the first run after a change to fusion/ compiles the filter (hundreds of MB for a moment)
         warm_src, warm_out = Path(tmp) / "warm.csv", Path(tmp) / "warm-result.csv"
-        write_level_board_csv(warm_src, 1_000)
+        write_level_board_csv(warm_src, 1_000, pitot=a.pitot)
         run(warm_src, warm_out, True)
         run(warm_src, warm_out, False)  # each path compiles its own kernels
         for rows in sorted(set(a.rows) | set(a.smoothed)):
             src, out = Path(tmp) / "samples.csv", Path(tmp) / "result.csv"
-            write_level_board_csv(src, rows)
+            write_level_board_csv(src, rows, pitot=a.pitot)
             for forward_only, name in ((True, "chunked, --forward-only"), (False, "windowed, smoothed (default)")):
                 if (forward_only and rows not in a.rows) or (not forward_only and rows not in a.smoothed):
                     continue

@@ -160,6 +160,49 @@ class Airspeed:
     still_periods: int
 
 
+@dataclass(frozen=True)
+class DpZero:
+    """The differential-pressure zero a whole recording's still periods give: each calm period's
+    centre and median dp (the zero is interpolated between them, held at the ends) and the
+    still-time noise (robust sigma of dp about that zero). Learned once over a file, it can be
+    given to `airspeed` for any part of it (fusion.windowed: the windows see 300 s, not the file)."""
+
+    centres_s: np.ndarray  # (K,) the calm still periods' centre times
+    medians_pa: np.ndarray  # (K,) their median dp
+    noise_pa: float  # NaN when no period was learned
+    still_periods: int  # K
+
+    def at(self, t_s: np.ndarray) -> np.ndarray:
+        """The zero at each time (0 where none was learned)."""
+        t = np.asarray(t_s, dtype=np.float64)
+        return np.interp(t, self.centres_s, self.medians_pa) if self.still_periods else np.zeros(t.shape[0])
+
+
+def learn_dp_zero(
+    diff_pressure_pa: np.ndarray,
+    *,
+    t_s: np.ndarray,
+    gyro_rps: np.ndarray,
+    acc_mps2: np.ndarray,
+    gps_speed_mps: np.ndarray | None = None,
+) -> DpZero:
+    """The zero from every calm still period of the recording (see the module's docstring)."""
+    dp = np.asarray(diff_pressure_pa, dtype=np.float64)
+    t = np.asarray(t_s, dtype=np.float64)
+    mask = still_mask(t, acc_mps2, gyro_rps) & np.isfinite(dp)
+    if gps_speed_mps is not None:
+        mask &= ~_moving_by_gps(t, np.asarray(gps_speed_mps, dtype=np.float64))
+    periods = _calm(still_periods(t, mask, min_duration_s=MIN_STILL_S), dp)
+    if not periods:
+        return DpZero(np.zeros(0), np.zeros(0), float("nan"), 0)
+    centres = np.array([0.5 * (t[a.start] + t[a.stop - 1]) for a in periods])
+    medians = np.array([np.median(dp[a.start : a.stop]) for a in periods])
+    still_idx = np.concatenate([np.arange(a.start, a.stop) for a in periods])
+    resid = dp[still_idx] - np.interp(t[still_idx], centres, medians)
+    noise = float(1.4826 * np.median(np.abs(resid - np.median(resid))))
+    return DpZero(centres, medians, noise, len(periods))
+
+
 def airspeed(
     diff_pressure_pa: np.ndarray,
     pressure_pa: np.ndarray,
@@ -171,12 +214,14 @@ def airspeed(
     gps_speed_mps: np.ndarray | None = None,
     zero_offset_pa: float | None = None,
     sigma_floor: float = DP_SIGMA_FLOOR,
+    dp_zero: DpZero | None = None,
 ) -> Airspeed:
     """Airspeed with the differential-pressure zero learned while the box stands still.
 
     `zero_offset_pa` skips learning (a bench zero, already in the calibration, needs nothing
-    here: `samples_from_segment` subtracts it). Without gyro/acc the zero cannot be learned
-    and the raw dp is used.
+    here: `samples_from_segment` subtracts it). `dp_zero`: the zero curve and noise already
+    learned (`learn_dp_zero` over the whole file, when these samples are only part of it).
+    Without gyro/acc the zero cannot be learned and the raw dp is used.
     """
     dp = np.asarray(diff_pressure_pa, dtype=np.float64)
     p = np.asarray(pressure_pa, dtype=np.float64)
@@ -188,22 +233,10 @@ def airspeed(
     if zero_offset_pa is not None:
         zero = np.full(n, float(zero_offset_pa))
         source = "given"
-    elif gyro_rps is not None and acc_mps2 is not None and n > 2:
-        mask = still_mask(t, acc_mps2, gyro_rps) & np.isfinite(dp)
-        if gps_speed_mps is not None:
-            mask &= ~_moving_by_gps(t, np.asarray(gps_speed_mps, dtype=np.float64))
-        periods = still_periods(t, mask, min_duration_s=MIN_STILL_S)
-        periods = _calm(periods, dp)
-        if periods:
-            centres = np.array([0.5 * (t[a.start] + t[a.stop - 1]) for a in periods])
-            medians = np.array([np.median(dp[a.start : a.stop]) for a in periods])
-            zero = np.interp(t, centres, medians)
-            still_idx = np.concatenate([np.arange(a.start, a.stop) for a in periods])
-            resid = dp[still_idx] - zero[still_idx]
-            noise = float(1.4826 * np.median(np.abs(resid - np.median(resid))))
-            source, n_still = "still", len(periods)
-        else:
-            zero, source = np.zeros(n), "none"
+    elif dp_zero is not None or (gyro_rps is not None and acc_mps2 is not None and n > 2):
+        learned = dp_zero or learn_dp_zero(dp, t_s=t, gyro_rps=gyro_rps, acc_mps2=acc_mps2, gps_speed_mps=gps_speed_mps)
+        zero, noise, n_still = learned.at(t), learned.noise_pa, learned.still_periods
+        source = "still" if n_still else "none"
     else:
         zero, source = np.zeros(n), "none"
     corrected = dp - zero

@@ -116,7 +116,9 @@ def standing_for(t_s: np.ndarray, standing: np.ndarray, min_s: float) -> np.ndar
     return standing & (t_s - since >= min_s)
 
 
-def _airspeed(samples: Samples, t_s: np.ndarray, gyro: np.ndarray, acc: np.ndarray) -> np.ndarray | None:
+def _airspeed(
+    samples: Samples, t_s: np.ndarray, gyro: np.ndarray, acc: np.ndarray, dp_zero: airdata.DpZero | None = None
+) -> np.ndarray | None:
     """The pitot's true airspeed (fusion.airdata), or None without static and differential pressure."""
     if samples.pressure_pa is None or not np.isfinite(samples.pressure_pa).any():
         return None
@@ -130,6 +132,7 @@ def _airspeed(samples: Samples, t_s: np.ndarray, gyro: np.ndarray, acc: np.ndarr
         acc_mps2=acc,
         temp_c=samples.temp_c,
         gps_speed_mps=samples.gps_speed_mps,
+        dp_zero=dp_zero,
     ).airspeed_mps
 
 
@@ -153,13 +156,16 @@ def fuse(
     mag_reference: np.ndarray | None = None,
     attitude: Callable[..., AttitudeEstimate] | None = None,
     track_origin: tuple[float, float, float] | None = None,
+    dp_zero: airdata.DpZero | None = None,
 ) -> dict[str, np.ndarray]:
     """Every column of FUSED_COLUMNS at the sample rate (NaN where the inputs do not allow it).
 
     mag_reference: the filter's (norm uT, dip rad, declination rad) as `magnetic_reference` gives
     it, decided elsewhere; attitude: what estimates the attitude, with `estimate`'s arguments
     (fusion.windowed gives both: a file's first window's reference and its fixed-lag smoother);
-    track_origin: the (lat, lon, alt) east, north and up are from (default: the first fix)."""
+    track_origin: the (lat, lon, alt) east, north and up are from (default: the first fix);
+    dp_zero: the pitot's zero curve and still-time noise learned over the whole file
+    (`airdata.learn_dp_zero`; default: learned from these samples)."""
     report = progress or (lambda fraction, stage: None)
     n = _validate(samples)
     nan = np.full(n, np.nan)
@@ -177,7 +183,7 @@ def fuse(
         mref = np.asarray(mag_reference, dtype=np.float64)
     else:
         mref, _ = magnetic_reference(samples, declination_deg) if has_mag else (np.array([np.nan, np.nan, 0.0]), {})
-    air = _airspeed(samples, out["t_s"], gyro, acc)
+    air = _airspeed(samples, out["t_s"], gyro, acc, dp_zero)
     gps_speed = motion_speed(samples, out["t_s"], air)
     if smooth:
         v, dv = gps_speed_profile(out["t_s"], gps_speed)

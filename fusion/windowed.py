@@ -10,9 +10,14 @@ chunk's own rows are kept. Two parts, two reaches:
   `lag_s` of the future (at the end of the file the whole-file run has no more either);
 - air data, track and the GPS speed profile: the batch functions over the chunk with
   `context_s` before and after it. They look ahead too (the altitude's sea-level pressure is a
-  centred median over 600 s, so 300 s either side gives it whole; the airspeed's zero is
-  interpolated between still periods, the track between fixes). The track's east and north are
-  from the file's first fix and its distance goes on from the previous chunk's.
+  centred median over 600 s, so 300 s either side gives it whole; the track is interpolated
+  between fixes). The track's east and north are from the file's first fix and its distance
+  goes on from the previous chunk's;
+- the airspeed's zero is the whole file's: it is learned from every still period of the
+  recording (their medians interpolated, the calm test against the quietest period, the noise
+  floor over all of them), which no window sees. `learn_dp_zero_in_chunks` learns it in a first
+  pass over the file and `fuse_in_windows(dp_zero=...)` gives it to every window, so the
+  airspeed is the whole file's to rounding.
 
 How far each falls from the whole-file run was measured, not assumed (benchmarks/fixed_lag.py,
 docs/benchmarks/fusion.md "Fixed-lag smoothing"); LAG_S is chosen from that table and
@@ -28,6 +33,7 @@ from collections.abc import Iterable, Iterator
 
 import numpy as np
 
+from fusion import airdata
 from fusion.attitude import FilterParams
 from fusion.estimation import AttitudeEstimate, FixedLagSmoother
 from fusion.pipeline import _first_fix, fuse, magnetic_reference
@@ -38,7 +44,47 @@ LAG_S = 240.0  # the future each attitude row is smoothed with (benchmarks/fixed
 LEAD_S = 30.0  # the committed past the zero-phase average of the force starts from (10 of its 3 s time constants)
 CONTEXT_S = 300.0  # air data and track: half the altitude's 600 s median window, either side
 # The largest difference from the whole-file run measured at LAG_S (benchmarks/fixed_lag.py)
-TOLERANCE = {"roll_deg": 0.001, "pitch_deg": 0.001, "heading_deg": 0.001}  # heading: where the field is trusted
+# (roll and pitch on boards without a pitot: the simulated flights' tilt needs a longer lag), and the
+# airspeed with the whole file's zero from the first pass (tests/fusion/test_windowed.py)
+TOLERANCE = {
+    "roll_deg": 0.001,
+    "pitch_deg": 0.001,
+    "heading_deg": 0.001,
+    "airspeed_mps": 1e-6,
+}  # heading: where the field is trusted
+
+
+def learn_dp_zero_in_chunks(chunks: Iterable[Samples]) -> airdata.DpZero | None:
+    """The whole file's pitot zero (`airdata.learn_dp_zero`) from a first pass over its chunks, or
+    None when there is nothing to learn: no differential or no static pressure (no airspeed), or
+    under three rows (the windows are the file).
+
+    The still test's thresholds are the file's own (percentiles of the moving spread over every
+    row, the gyro bias the median of every quiet row), so the first pass keeps the columns it
+    needs for every row: time, gyro, accelerometer, dp and GPS speed, 72 bytes a row in float64
+    (72 MB a million rows), not the other columns and not the fused result."""
+    parts: dict[str, list[np.ndarray]] = {"t_s": [], "gyro_rps": [], "acc_mps2": [], "diff_pressure_pa": []}
+    speeds: list[np.ndarray] = []
+    has_static = has_dp = False
+    for chunk in chunks:
+        if chunk.diff_pressure_pa is None or chunk.pressure_pa is None:
+            return None
+        has_static = has_static or bool(np.isfinite(chunk.pressure_pa).any())
+        has_dp = has_dp or bool(np.isfinite(chunk.diff_pressure_pa).any())
+        for name, kept in parts.items():
+            kept.append(np.asarray(getattr(chunk, name), dtype=np.float64))
+        if chunk.gps_speed_mps is not None:
+            speeds.append(np.asarray(chunk.gps_speed_mps, dtype=np.float64))
+    columns = {name: np.concatenate(kept) if kept else np.zeros(0) for name, kept in parts.items()}
+    if not (has_static and has_dp) or len(columns["t_s"]) <= 2:
+        return None
+    return airdata.learn_dp_zero(
+        columns["diff_pressure_pa"],
+        t_s=columns["t_s"],
+        gyro_rps=columns["gyro_rps"],
+        acc_mps2=columns["acc_mps2"],
+        gps_speed_mps=np.concatenate(speeds) if speeds else None,
+    )
 
 
 def fuse_in_windows(
@@ -48,12 +94,14 @@ def fuse_in_windows(
     lead_s: float = LEAD_S,
     context_s: float = CONTEXT_S,
     params: FilterParams | None = None,
+    dp_zero: airdata.DpZero | None = None,
 ) -> Iterator[dict[str, np.ndarray]]:
     """The smoothed result of each chunk of `chunks` (in time order), one dict per chunk, in order.
 
-    A chunk is fused once max(lag_s, context_s) of samples after it have been read (or the input
+    dp_zero: the whole file's pitot zero (`learn_dp_zero_in_chunks`); without it each window
+    learns its own from the still periods it sees. A chunk is fused once max(lag_s, context_s) of samples after it have been read (or the input
     ended): the chunk, that much before and after it are held, not the file."""
-    windows = _Windows(lag_s, context_s, FixedLagSmoother(params, lead_s), params)
+    windows = _Windows(lag_s, context_s, FixedLagSmoother(params, lead_s), params, dp_zero)
     ahead_s = max(lag_s, context_s)
     pending: deque[Samples] = deque()
     for chunk in chunks:
@@ -70,8 +118,16 @@ class _Windows:
     """What goes from one window to the next: the context before, the magnetic reference, the
     track's origin and distance, the smoother."""
 
-    def __init__(self, lag_s: float, context_s: float, smoother: FixedLagSmoother, params: FilterParams | None):
+    def __init__(
+        self,
+        lag_s: float,
+        context_s: float,
+        smoother: FixedLagSmoother,
+        params: FilterParams | None,
+        dp_zero: airdata.DpZero | None,
+    ):
         self.lag_s, self.context_s, self.smoother, self.params = lag_s, context_s, smoother, params
+        self.dp_zero = dp_zero
         self.before: Samples | None = None
         self.mref: np.ndarray | None = None
         self.origin: tuple[float, float, float] | None = None
@@ -117,6 +173,7 @@ class _Windows:
             mag_reference=self.mref,
             attitude=attitude,
             track_origin=self.origin,
+            dp_zero=self.dp_zero,
         )
         result = {name: column[a : a + b] for name, column in out.items()}
         if a and np.isfinite(self.distance_m) and np.isfinite(out["distance_m"][a - 1]):

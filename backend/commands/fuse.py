@@ -28,11 +28,13 @@ def _fuse_csv_in_chunks(csv_in: Path, out: Path, forward_only: bool) -> None:
     (fusion.windowed: the batch path over overlapping windows, a fixed-lag smoother) or forward
     only (fusion.chunked: the live filter). The result goes to OUT.part first and replaces OUT
     only when the whole file was fused, so a refused row (named by its line) leaves no
-    half-written result and an earlier OUT intact."""
+    half-written result and an earlier OUT intact. Smoothed with a pitot (dp and pressure
+    columns) the file is read twice: a first pass learns the airspeed's zero from every still
+    period of the file (fusion.windowed.learn_dp_zero_in_chunks), which no window sees."""
     from fusion.chunked import ChunkedFusion
     from fusion.csv_io import CsvInputError, iter_sample_chunks, streamed_columns, write_result_rows
     from fusion.pipeline import FusionInputError
-    from fusion.windowed import LAG_S, fuse_in_windows
+    from fusion.windowed import LAG_S, fuse_in_windows, learn_dp_zero_in_chunks
 
     part = out.with_name(out.name + ".part")
     cols: list[str] = []
@@ -44,12 +46,13 @@ def _fuse_csv_in_chunks(csv_in: Path, out: Path, forward_only: bool) -> None:
                 cols.extend(streamed_columns(chunk))
             yield chunk
 
-    if forward_only:
-        fusion = ChunkedFusion()
-        results = (fusion.push(chunk) for chunk in chunks())
-    else:
-        results = fuse_in_windows(chunks())
     try:
+        if forward_only:
+            fusion = ChunkedFusion()
+            results = (fusion.push(chunk) for chunk in chunks())
+        else:
+            dp_zero = learn_dp_zero_in_chunks(iter_sample_chunks(csv_in)) if _has_pitot(csv_in) else None
+            results = fuse_in_windows(chunks(), dp_zero=dp_zero)
         with open(part, "w", newline="", encoding="utf-8") as handle:
             for result in results:
                 if rows == 0:
@@ -65,6 +68,19 @@ def _fuse_csv_in_chunks(csv_in: Path, out: Path, forward_only: bool) -> None:
         raise exits.fail(f"{out}: cannot write: {e.strerror or e}", exits.EXIT_IO)
     how = "forward only" if forward_only else f"smoothed with a {LAG_S:g} s lag"
     typer.echo(f"{out}: {rows} samples (fused in chunks, {how}), columns {', '.join(cols)}")
+
+
+def _has_pitot(csv_in: Path) -> bool:
+    """The header names both the differential and the static pressure (what an airspeed needs)."""
+    import csv
+
+    try:
+        with open(csv_in, newline="", encoding="utf-8-sig") as handle:
+            header = next(csv.reader(handle), [])
+    except (OSError, UnicodeDecodeError, csv.Error):
+        return False  # the reading pass says what is wrong with the file
+    names = {h.strip() for h in header}
+    return {"diff_pressure_pa", "pressure_pa"} <= names
 
 
 def fuse_command(

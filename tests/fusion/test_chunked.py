@@ -72,10 +72,13 @@ def test_chunk_size_does_not_change_any_column():
     assert np.nanmax(np.abs(large["roll_deg"])) < 5.0
 
 
-def write_level_board_csv(path: Path, rows: int, rate_hz: float = 100.0) -> None:
-    """A level board with 1 Hz fixes; values written with numpy a block at a time."""
+def write_level_board_csv(path: Path, rows: int, rate_hz: float = 100.0, pitot: bool = False) -> None:
+    """A level board with 1 Hz fixes; values written with numpy a block at a time. pitot: a
+    diff_pressure_pa column too (a zero of 3 Pa, 0.3 Pa of noise; the other columns unchanged)."""
     header = [*REQUIRED, "mag_x_ut", "mag_y_ut", "mag_z_ut", "pressure_pa", *OPTIONAL[6:]]
-    rng = np.random.default_rng(0)
+    if pitot:
+        header.insert(header.index("pressure_pa") + 1, "diff_pressure_pa")
+    rng, rng_dp = np.random.default_rng(0), np.random.default_rng(1)
     block = 100_000
     with open(path, "w") as f:
         f.write(",".join(header) + "\n")
@@ -99,6 +102,8 @@ def write_level_board_csv(path: Path, rows: int, rate_hz: float = 100.0) -> None
                 np.where(fix, np.abs(rng.normal(0, 0.2, m)), np.nan),
                 np.where(fix, 0.0, np.nan),
             ]
+            if pitot:
+                cols.insert(header.index("diff_pressure_pa"), 3.0 + rng_dp.normal(0, 0.3, m))
             np.savetxt(f, np.column_stack(cols), fmt="%.7g", delimiter=",")
 
 

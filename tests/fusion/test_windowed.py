@@ -12,9 +12,11 @@ import numpy as np
 from attitude_motion import circling_car
 from test_chunked import ROOT, _chunks, _with_gps_and_air, write_level_board_csv
 
+from fusion import airdata
 from fusion.csv_io import CHUNK_ROWS, read_samples_csv
 from fusion.pipeline import fuse
-from fusion.windowed import LAG_S, TOLERANCE, fuse_in_windows
+from fusion.samples import Samples
+from fusion.windowed import LAG_S, TOLERANCE, fuse_in_windows, learn_dp_zero_in_chunks
 
 COLUMNS = ("roll_deg", "pitch_deg", "heading_deg", "alt_m", "airspeed_mps", "east_m", "north_m", "speed_mps")
 ANGLES = ("roll_deg", "pitch_deg", "heading_deg")
@@ -63,11 +65,8 @@ def test_a_short_lag_stays_near_the_whole_file_run():
     assert got["heading_deg"] > 0.0  # the lag does cut something: the test would see a difference
 
 
-def test_the_cli_smooths_a_file_of_several_chunks_in_windows(tmp_path):
-    """`mrec fuse --csv` (smoothed, the default) on two chunks of rows: every row written, within
-    the stated tolerance of the whole-file run, and the message says how it was fused."""
-    src, out = tmp_path / "samples.csv", tmp_path / "result.csv"
-    write_level_board_csv(src, CHUNK_ROWS + 4_000)
+def _fuse_csv(src, out) -> subprocess.CompletedProcess:
+    """`mrec fuse --csv SRC --out OUT` (smoothed) in a child; it must succeed."""
     res = subprocess.run(
         [sys.executable, "-c", "from backend.cli import main; main()", "fuse", "--csv", str(src), "--out", str(out)],
         capture_output=True,
@@ -76,12 +75,23 @@ def test_the_cli_smooths_a_file_of_several_chunks_in_windows(tmp_path):
         timeout=1800,  # a guard against a hang only
     )
     assert res.returncode == 0, res.stderr
+    return res
+
+
+def test_the_cli_smooths_a_file_of_several_chunks_in_windows(tmp_path):
+    """`mrec fuse --csv` (smoothed, the default) on two chunks of rows: every row written, within
+    the stated tolerance of the whole-file run, and the message says how it was fused."""
+    src, out = tmp_path / "samples.csv", tmp_path / "result.csv"
+    write_level_board_csv(src, CHUNK_ROWS + 4_000)
+    res = _fuse_csv(src, out)
     assert f"smoothed with a {LAG_S:g} s lag" in res.stdout
     whole = fuse(read_samples_csv(src), smooth=True)
     with open(out) as f:
         rows = list(csv.DictReader(f))
     assert len(rows) == CHUNK_ROWS + 4_000
     for c, limit in TOLERANCE.items():
+        if c not in rows[0]:
+            continue  # airspeed: no pitot on this board (the next test has one)
         got = np.array([float(r[c]) if r[c] else np.nan for r in rows])
         ok = np.isfinite(whole[c])
         assert np.array_equal(np.isfinite(got), ok), c
@@ -90,3 +100,109 @@ def test_the_cli_smooths_a_file_of_several_chunks_in_windows(tmp_path):
     alt = np.array([float(r["alt_m"]) for r in rows])
     # the QNH median is centred over 600 s on a grid from the window's first fix: not quite local
     np.testing.assert_allclose(alt, whole["alt_m"], rtol=0, atol=0.1)
+
+
+def _pitot_board(rate_hz: float = 10.0, every_s: float = 60.0, duration_s: float = 720.0) -> Samples:
+    """A board with a pitot that stops for 20 s every `every_s` (by default each minute: 7,200
+    rows): the dp zero drifts from 2 to 9 Pa over the file, the stop at 5 min stands in a gusty
+    wind (not a zero), and the flights between stops turn and read 0.5 rho v^2 of 15-25 m/s on
+    top of the zero."""
+    rng = np.random.default_rng(11)
+    t = np.arange(0.0, duration_s, 1.0 / rate_hz)
+    n = t.size
+    still = (t % every_s) < 20.0
+    windy = (t >= 5 * 60.0) & (t < 5 * 60.0 + 20.0)
+    turn_rps = np.where(still, 0.0, 0.3 * np.sin(2 * np.pi * t / 13.0))
+    gyro = rng.normal(0, 0.002, (n, 3))
+    gyro[:, 2] += turn_rps
+    acc = rng.normal(0, 0.02, (n, 3)) + np.array([0.0, 0.0, 9.80665])
+    acc[:, 1] += np.where(still, 0.0, 20.0 * turn_rps)  # the turn's centripetal force
+    speed_mps = np.where(still, 0.0, 20.0 + 5.0 * np.sin(2 * np.pi * t / 37.0))
+    zero_pa = 2.0 + 7.0 * t / t[-1]
+    dp = zero_pa + 0.5 * 1.2 * speed_mps**2 + rng.normal(0, 0.3, n)
+    dp[windy] += 0.5 * 1.2 * (5.0 + rng.normal(0, 1.0, windy.sum())) ** 2
+    fix = np.arange(n) % int(rate_hz) == 0
+    return Samples(
+        t_s=t,
+        gyro_rps=gyro,
+        acc_mps2=acc,
+        pressure_pa=100_800.0 + rng.normal(0, 3.0, n),
+        diff_pressure_pa=dp,
+        temp_c=np.full(n, 15.0),
+        gps_speed_mps=np.where(fix, speed_mps + np.abs(rng.normal(0, 0.1, n)), np.nan),
+    )
+
+
+def test_the_windows_take_the_whole_files_pitot_zero():
+    """A 12-minute pitot board in 25 s chunks with 20 s of lag and 30 s of context: no window sees
+    the whole file's still periods, so each learns another zero (and another noise floor) alone;
+    with the zero of the first pass (learn_dp_zero_in_chunks) the airspeed is the whole file's."""
+    s = _pitot_board()
+    whole = fuse(s, smooth=True)
+    learned = airdata.airspeed(
+        s.diff_pressure_pa, s.pressure_pa, t_s=s.t_s, gyro_rps=s.gyro_rps, acc_mps2=s.acc_mps2,
+        temp_c=s.temp_c, gps_speed_mps=s.gps_speed_mps,
+    )  # fmt: skip
+    zero = learn_dp_zero_in_chunks(_chunks(s, 250))
+    assert (
+        learned.zero_source == "still" and zero.still_periods == learned.still_periods == 11
+    )  # the windy stop left out
+    assert zero.noise_pa == learned.noise_pa
+    np.testing.assert_array_equal(zero.at(s.t_s), learned.zero_offset_pa)
+
+    def windowed(dp_zero):
+        parts = fuse_in_windows(_chunks(s, 250), lag_s=20.0, lead_s=20.0, context_s=30.0, dp_zero=dp_zero)
+        return np.concatenate([p["airspeed_mps"] for p in parts])
+
+    given = windowed(zero)
+    assert np.array_equal(np.isfinite(given), np.isfinite(whole["airspeed_mps"]))
+    np.testing.assert_allclose(given, whole["airspeed_mps"], rtol=0, atol=1e-6)
+    alone = windowed(None)  # what the windows did before: the test can tell the two apart
+    assert np.nanmax(np.abs(alone - whole["airspeed_mps"])) > 0.1
+
+
+def test_a_file_without_a_pitot_has_no_zero_to_learn():
+    s = _pitot_board()
+    s.diff_pressure_pa = None
+    assert learn_dp_zero_in_chunks(_chunks(s, 250)) is None
+    s = _pitot_board()
+    s.pressure_pa = np.full(len(s), np.nan)  # no static pressure: no airspeed
+    assert learn_dp_zero_in_chunks(_chunks(s, 250)) is None
+
+
+def test_a_given_zero_leaves_the_default_call_alone():
+    """airspeed with the zero learn_dp_zero gives is the default call, bit for bit."""
+    s = _pitot_board()
+    kwargs = dict(t_s=s.t_s, gyro_rps=s.gyro_rps, acc_mps2=s.acc_mps2, temp_c=s.temp_c, gps_speed_mps=s.gps_speed_mps)
+    default = airdata.airspeed(s.diff_pressure_pa, s.pressure_pa, **kwargs)
+    zero = airdata.learn_dp_zero(
+        s.diff_pressure_pa, t_s=s.t_s, gyro_rps=s.gyro_rps, acc_mps2=s.acc_mps2, gps_speed_mps=s.gps_speed_mps
+    )
+    given = airdata.airspeed(s.diff_pressure_pa, s.pressure_pa, **kwargs, dp_zero=zero)
+    for field in ("airspeed_mps", "dp_corrected_pa", "zero_offset_pa"):
+        np.testing.assert_array_equal(getattr(given, field), getattr(default, field), err_msg=field)
+    assert (given.zero_source, given.noise_pa, given.floor_mps, given.still_periods) == (
+        default.zero_source, default.noise_pa, default.floor_mps, default.still_periods,
+    )  # fmt: skip
+
+
+def test_the_cli_gives_the_whole_files_airspeed_with_a_pitot(tmp_path):
+    """`mrec fuse --csv` on a 100 Hz pitot board that stops at the start and after 1,000 s (two
+    chunks of rows, each window sees one stop, the whole file interpolates between them): a first
+    pass learns the whole file's zero and every row's airspeed is the whole-file run's (to the
+    CSV's 9 significant digits)."""
+    s = _pitot_board(rate_hz=100.0, every_s=1000.0, duration_s=1030.0)
+    assert len(s) > CHUNK_ROWS
+    src, out = tmp_path / "pitot.csv", tmp_path / "result.csv"
+    names = ["t_s", "gyro_x_rps", "gyro_y_rps", "gyro_z_rps", "acc_x_mps2", "acc_y_mps2", "acc_z_mps2"]
+    names += ["pressure_pa", "diff_pressure_pa", "temp_c", "gps_speed_mps"]
+    cols = [s.t_s, *s.gyro_rps.T, *s.acc_mps2.T, s.pressure_pa, s.diff_pressure_pa, s.temp_c, s.gps_speed_mps]
+    with open(src, "w") as f:
+        f.write(",".join(names) + "\n")
+        np.savetxt(f, np.column_stack(cols), fmt="%.17g", delimiter=",")
+    _fuse_csv(src, out)
+    whole = fuse(read_samples_csv(src), smooth=True)["airspeed_mps"]
+    with open(out) as f:
+        got = np.array([float(r["airspeed_mps"]) if r["airspeed_mps"] else np.nan for r in csv.DictReader(f)])
+    assert np.array_equal(np.isfinite(got), np.isfinite(whole))
+    np.testing.assert_allclose(got, whole, rtol=1e-8, atol=TOLERANCE["airspeed_mps"])  # rtol: the CSV's digits
