@@ -1,4 +1,5 @@
-"""The batch (smoothed) path over a long sample file in overlapping windows, in flat memory.
+"""The batch (smoothed) path over a long sample file in overlapping windows, in flat memory (but
+for the pitot's first pass, `learn_dp_zero_in_chunks`).
 
 `mrec fuse --csv` without `--forward-only` reads the file a chunk at a time (fusion.csv_io) and
 fuses each chunk with `fusion.pipeline.fuse(smooth=True)` over a window around it; only the

@@ -24,7 +24,8 @@ def _write(out: Path, result: dict, columns: list[str]) -> None:
 
 
 def _fuse_csv_in_chunks(csv_in: Path, out: Path, forward_only: bool) -> None:
-    """Read, fuse and write a chunk at a time: memory stays flat however long the file. Smoothed
+    """Read, fuse and write a chunk at a time: memory stays flat however long the file (except the
+    pitot's first pass below, which keeps a few columns of every row). Smoothed
     (fusion.windowed: the batch path over overlapping windows, a fixed-lag smoother) or forward
     only (fusion.chunked: the live filter). The result goes to OUT.part first and replaces OUT
     only when the whole file was fused, so a refused row (named by its line) leaves no
