@@ -136,6 +136,22 @@ window.addEventListener("drop", (e) => {
 });
 
 window.addEventListener("hashchange", route);
+// Leaving the page (a reload, another site, closing the tab) cuts the requests still out; Firefox
+// rejects each with "NetworkError when attempting to fetch resource" in the page being left.
+// Nothing is shown any more, so that is no error of the page's: it is not reported as one.
+let leaving = false;
+window.addEventListener("beforeunload", () => {
+  leaving = true;
+});
+window.addEventListener("pagehide", () => {
+  leaving = true;
+});
+window.addEventListener("pageshow", () => {
+  leaving = false;
+});
+window.addEventListener("unhandledrejection", (e) => {
+  if (leaving && e.reason instanceof TypeError) e.preventDefault();
+});
 // Back from the browser's page cache: the views freed their server resources on pagehide.
 window.addEventListener("pageshow", (e) => {
   if (e.persisted) location.reload();

@@ -64,6 +64,9 @@ try {
 } catch (e) {
   result.failure = String(e);
 } finally {
+  // what the pages reported while they were shown: closing the browser cuts their requests
+  const shown = [...result.errors];
   await browser.close();
+  result.errors = shown;
 }
 console.log(JSON.stringify(result));
