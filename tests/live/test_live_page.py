@@ -76,10 +76,18 @@ def _labels_fit(page, path: str) -> None:
         )
 
 
-def _viser_panel_minimised(page) -> None:
+def _viser_panel_minimised(page, guard_s: float = 60.0) -> None:
+    """viser's control panel ends minimised with nobody touching it. viser lays the panel out after
+    "Connected" shows (the CI once read 206 px mid-layout on a loaded machine), so the height is
+    read until it is small, within a guard against hangs (not a clock test)."""
     frame = page.frame_locator("#view3d iframe")
     frame.locator("text=Connected").first.wait_for()
+    waited = 0.0
     height = frame.locator("body").evaluate(VISER_PANEL_HEIGHT)
+    while (height is None or height >= 80) and waited < guard_s:
+        page.wait_for_timeout(250)
+        waited += 0.25
+        height = frame.locator("body").evaluate(VISER_PANEL_HEIGHT)
     assert height is not None and height < 80, f"viser's control panel is open over the 3D view ({height} px tall)"
 
 
