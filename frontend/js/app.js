@@ -146,15 +146,13 @@ window.addEventListener("beforeunload", () => {
 window.addEventListener("pagehide", () => {
   leaving = true;
 });
-window.addEventListener("pageshow", () => {
+// Back from the browser's page cache: the views freed their server resources on pagehide.
+window.addEventListener("pageshow", (e) => {
   leaving = false;
+  if (e.persisted) location.reload();
 });
 window.addEventListener("unhandledrejection", (e) => {
   if (leaving && e.reason instanceof TypeError) e.preventDefault();
-});
-// Back from the browser's page cache: the views freed their server resources on pagehide.
-window.addEventListener("pageshow", (e) => {
-  if (e.persisted) location.reload();
 });
 
 /**

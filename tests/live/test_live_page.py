@@ -76,18 +76,23 @@ def _labels_fit(page, path: str) -> None:
         )
 
 
-def _viser_panel_minimised(page, guard_s: float = 60.0) -> None:
+def _viser_panel_minimised(page) -> None:
     """viser's control panel ends minimised with nobody touching it. viser lays the panel out after
     "Connected" shows (the CI once read 206 px mid-layout on a loaded machine), so the height is
-    read until it is small, within a guard against hangs (not a clock test)."""
+    read until it is small, within the kit's guard against hangs (not a clock test)."""
     frame = page.frame_locator("#view3d iframe")
     frame.locator("text=Connected").first.wait_for()
-    waited = 0.0
-    height = frame.locator("body").evaluate(VISER_PANEL_HEIGHT)
-    while (height is None or height >= 80) and waited < guard_s:
-        page.wait_for_timeout(250)
-        waited += 0.25
-        height = frame.locator("body").evaluate(VISER_PANEL_HEIGHT)
+    heights: list = []
+
+    def minimised() -> bool:
+        heights.append(frame.locator("body").evaluate(VISER_PANEL_HEIGHT))
+        return heights[-1] is not None and heights[-1] < 80
+
+    try:
+        wait_until(minimised, "viser's control panel to be minimised", timeout=60)
+    except AssertionError:
+        pass  # the assertion below says how tall it stayed
+    height = heights[-1]
     assert height is not None and height < 80, f"viser's control panel is open over the 3D view ({height} px tall)"
 
 
