@@ -41,8 +41,20 @@ def test_upload_to_ready_with_a_real_worker(client, spawn_worker, settings):
     assert _counts(db, job["dump_id"]) == (2, 650, 650)
 
 
-def test_progress_is_pushed_while_the_job_runs(client, spawn_worker):
-    """The event stream shows the job moving through its stages, not only its end."""
+def _until(predicate, what: str, guard_s: float = 120.0) -> None:
+    """Poll `predicate` until it holds; the guard is only there to end a hung test."""
+    end = time.monotonic() + guard_s
+    while not predicate():
+        assert time.monotonic() < end, f"not seen within {guard_s} s: {what}"
+        time.sleep(0.01)
+
+
+def test_progress_is_pushed_while_the_job_runs(client, spawn_worker, settings):
+    """The event stream shows the job moving through its stages, not only its end.
+
+    The worker is held mid-job (the test holds the database's write lock once the job is
+    claimed) until the stream has reported it running, so a fast job on a slow poll cannot
+    go from queued to done between two polls."""
     r = upload(client, make_dump(serial=3002, segments=(3000,)))
     job_id = r.json()["job"]["id"]
     states = []
@@ -60,8 +72,22 @@ def test_progress_is_pushed_while_the_job_runs(client, spawn_worker):
 
     t = threading.Thread(target=follow)
     t.start()
-    time.sleep(0.3)  # the stream has sent the queued state before any worker exists
-    spawn_worker()
+    _until(lambda: states, "the stream's first event")  # sent before any worker exists
+    db = connect(settings.db_path)
+    worker = spawn_worker()
+    while True:
+        db.conn.execute("BEGIN IMMEDIATE")
+        state = db.execute("SELECT state FROM jobs WHERE id = ?", [job_id]).fetchone()[0]
+        if state == "running":
+            break
+        db.conn.execute("ROLLBACK")
+        assert state == "queued", "the worker finished before the test could hold it mid-job"
+        assert worker.proc.poll() is None, worker.stop()
+        time.sleep(0.005)
+    try:
+        _until(lambda: any(s["state"] == "running" for s in states), "the running state on the stream", 20.0)
+    finally:
+        db.conn.execute("ROLLBACK")
     t.join(120)
     assert states[0]["state"] == "queued"
     assert states[-1]["state"] == "done"
