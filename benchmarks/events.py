@@ -96,10 +96,11 @@ def match(det_t: list[float], true_t: list[float], tol: float = MATCH_S) -> list
 
 
 class Tally:
-    """Per-kind counts and errors over several trips."""
+    """Per-kind counts and errors over several trips; `rows`: one per matched shock (shock_row)."""
 
     def __init__(self):
         self.n = {}
+        self.rows: list[dict] = []
 
     def add(self, kind: str, key: str, value) -> None:
         self.n.setdefault(kind, {}).setdefault(key, []).append(value)
@@ -111,8 +112,53 @@ class Tally:
         return np.asarray(self.n.get(kind, {}).get(key, []), float)
 
 
-def score_trip(rep, tr, tally: Tally) -> dict:
-    """Compare one report with its truth; adds to tally; returns the trip's own figures."""
+def burst_spans_s(rep, segs) -> list[tuple[float, float]]:
+    """The trip-time spans of every event burst (the report places each segment on the trip clock)."""
+    start = {s["index"]: s["start_s"] for s in rep.segments}
+    return [(start[g.index] + w.span_s[0], start[g.index] + w.span_s[1]) for g in segs for w in g.bursts if len(w)]
+
+
+def shock_row(rep, det, truth: dict, scenario: str, bursts: list[tuple[float, float]]) -> dict:
+    """One matched shock for the time-error breakdown: what struck (knock, bump), where the
+    scenario put it, whether a burst holds the truth's 1.5 g crossing, how the figure was read."""
+    return {
+        "scenario": scenario,
+        "what": truth.get("what", "?"),
+        "true_peak_dynamic_g": truth["peak_dynamic_g"],
+        "dt_s": det.t_s - truth["t_s"],
+        "source": det.source,
+        "quality": det.quality,
+        "in_burst": any(a <= truth["t_s"] <= b for a, b in bursts),
+    }
+
+
+def shock_time_breakdown(rows: list[dict]) -> list[dict]:
+    """Shock time error grouped by (what, source, quality, whether a burst held the crossing)."""
+    groups: dict[tuple, list[float]] = {}
+    for r in rows:
+        key = (r["scenario"], r["what"], r["source"], r["quality"], r["in_burst"])
+        groups.setdefault(key, []).append(r["dt_s"])
+    out = []
+    for (scenario, what, source, quality, in_burst), dt in sorted(groups.items()):
+        dt_ms = np.asarray(dt) * 1000.0
+        out.append(
+            {
+                "scenario": scenario,
+                "what": what,
+                "source": source,
+                "quality": quality,
+                "truth_in_burst": in_burst,
+                "n": int(dt_ms.size),
+                "dt_median_ms": round(float(np.median(dt_ms)), 1),
+                "abs_dt_max_ms": round(float(np.abs(dt_ms).max()), 1),
+            }
+        )
+    return out
+
+
+def score_trip(rep, tr, tally: Tally, bursts: list[tuple[float, float]] = ()) -> dict:
+    """Compare one report with its truth; adds to tally; returns the trip's own figures.
+    bursts: the trip-time spans of the dump's event bursts (burst_spans_s), for the breakdown."""
     out = {}
     # drops
     pairs = match([d.t_s for d in rep.drops], [d["t_s"] for d in tr.drops])
@@ -138,6 +184,7 @@ def score_trip(rep, tr, tally: Tally) -> dict:
     tally.add("shock", "fn", len(tr.shocks) - len(pairs))
     for i, j in pairs:
         tally.add("shock", "dt", abs(rep.shocks[i].t_s - tr.shocks[j]["t_s"]))
+        tally.rows.append(shock_row(rep, rep.shocks[i], tr.shocks[j], tr.scenario, bursts))
     # tilts: the start within 3 s (a tilt is slow), the angle at its largest
     pairs = match([t.t_s for t in rep.tilts], [t["t_s"] for t in tr.tilts], tol=3.0)
     false_t += drop_false + [rep.tilts[i].t_s for i in range(len(rep.tilts)) if i not in {a for a, _ in pairs}]
@@ -185,10 +232,11 @@ def score_trip(rep, tr, tally: Tally) -> dict:
     return out
 
 
-def run_trip(name: str, seed: int, scale: float = 1.0, format_version: int | None = None):
+def run_trip(name: str, seed: int, scale: float = 1.0, format_version: int | None = None, variant: str | None = None):
     """One simulated dump (format 2 by default: with the event bursts its board recorded; 1: the
-    5 Hz records only), fused per segment, detected once."""
-    sim = simulator.simulate(name, seed=seed, duration_scale=scale, format_version=format_version)
+    5 Hz records only), fused per segment, detected once. variant: the board's accelerometers
+    ("standard", "high-g"; default the scenario's)."""
+    sim = simulator.simulate(name, seed=seed, duration_scale=scale, format_version=format_version, variant=variant)
     tr = truth_for(sim, scale)
     fused = [fuse_segment(s) for s in sim.segments]
     segs = segments_from_dump(sim.segments, fused)
@@ -412,6 +460,16 @@ def main() -> None:
         help="the simulated dumps' flash format: 2 (default) with event bursts, 1 the 5 Hz records only",
     )
     ap.add_argument(
+        "--trips",
+        help="comma-separated NAME:SEED to run instead (for a diagnosis; the reported figures are REPORT's)",
+    )
+    ap.add_argument(
+        "--variant",
+        choices=("standard", "high-g"),
+        default=None,
+        help="the simulated boards' accelerometers (default: each scenario's own, standard for these)",
+    )
+    ap.add_argument(
         "--parts",
         default="trips,high-rate,broad,speed",
         help="comma-separated subset of: trips, high-rate, broad, speed",
@@ -420,12 +478,14 @@ def main() -> None:
     parts = set(args.parts.split(","))
     register()
     trips = TUNE if args.tune else (QUICK if args.quick else REPORT)
+    if args.trips:
+        trips = [(n, int(k)) for n, k in (x.rsplit(":", 1) for x in args.trips.split(","))]
     tally = Tally()
     per_trip = []
     false_events, transport_s = 0, 0.0
     for name, seed in trips if "trips" in parts else []:
-        sim, tr, segs, rep, (wall, cpu) = run_trip(name, seed, format_version=args.format_version)
-        own = score_trip(rep, tr, tally)
+        sim, tr, segs, rep, (wall, cpu) = run_trip(name, seed, format_version=args.format_version, variant=args.variant)
+        own = score_trip(rep, tr, tally, burst_spans_s(rep, segs))
         false_events += own["false_in_transport"]
         transport_s += own["transport_s"]
         per_trip.append(
@@ -449,13 +509,19 @@ def main() -> None:
         },
         "date": time.strftime("%Y-%m-%d"),
         "format_version": args.format_version or 2,
+        "variant": args.variant or "scenario's",
         "trips": per_trip,
         "summary": summary(tally),
+        "shock_time": shock_time_breakdown(tally.rows),
+        "shock_rows": tally.rows,
         "false_events_per_10h_transport": false_events / max(transport_s / 36000.0, 1e-9),
         "transport_h": transport_s / 3600.0,
     }
     if "trips" in parts:
         print(json.dumps(result["summary"], indent=1), flush=True)
+        print("shock time error by scenario, kind, source, quality, truth inside a burst:", flush=True)
+        for g in result["shock_time"]:
+            print(" ", json.dumps(g), flush=True)
         print(
             "false events per 10 h of truck, ship and carrying:",
             round(result["false_events_per_10h_transport"], 3),

@@ -53,6 +53,7 @@ from transport.signals import merge_runs, runs
 @dataclass(frozen=True)
 class ShockConfig:
     detect_g: float = 1.5  # |a - g| above this (or a saturated sample) is part of a pulse
+    band_g: float = 0.5  # |a - g| above this is out of the band around rest: the excursion a pulse is part of
     ringing_fc: float = 0.25  # x the sample rate: a pulse with most of its energy above this rings
     max_ringing: float = 0.5
     merge_s: float = (
@@ -230,7 +231,9 @@ def analyse_window(w: AccelWindow, ctx: Context, cfg: ShockConfig = ShockConfig(
     # it).
     over = an_det > cfg.crossing_g
     merge = int(round(cfg.merge_s * fs))
-    pulses = merge_runs(runs((dn_det > cfg.detect_g) & over), merge)
+    pulses = _with_clipped_onset(
+        merge_runs(runs((dn_det > cfg.detect_g) & over), merge), w.saturated, dn_det > cfg.band_g, merge
+    )
     # The impact is found on |a| itself: the attitude the dynamic part needs is least known right
     # after a drop (the box lands on another face), and the contact is where |a| is high.
     impacts = merge_runs(runs((an_det > cfg.impact_g) | w.saturated.any(axis=1)), int(round(cfg.impact_merge_s * fs)))
@@ -326,7 +329,7 @@ def analyse_window(w: AccelWindow, ctx: Context, cfg: ShockConfig = ShockConfig(
         if ringing_fraction(dyn[max(0, p0 - pad) : end], fs, cfg.ringing_fc * fs) > cfg.max_ringing:
             continue
         quality = _quality(saturated, p1 - p0, cfg)
-        t_start = float(w.t_s[p0])
+        t_start = _pulse_start_s(w.t_s, dn_det, p0, w.saturated[p0].any(), cfg.detect_g)
         shocks.append(
             Shock(
                 kind="shock",
@@ -350,6 +353,44 @@ def analyse_window(w: AccelWindow, ctx: Context, cfg: ShockConfig = ShockConfig(
             )
         )
     return WindowEvents(shocks, drops, held_pulses)
+
+
+def _with_clipped_onset(
+    pulses: list[tuple[int, int]], saturated: np.ndarray, out_of_band: np.ndarray, merge: int
+) -> list[tuple[int, int]]:
+    """Each pulse [p0, p1) begun where the part first railed in the excursion that leads into it.
+
+    A clipped sample is not a pulse by itself (its dynamic lower bound may be only 0.7 g), but
+    one in the same excursion as a pulse is that pulse's start: the standard board clips a road
+    bump's up-lobe at +1.7 g and sees 1.5 g only on the return, half a bump later. The excursion
+    is the run of samples out of the band around rest (`out_of_band`), gaps shorter than `merge`
+    bridged (an oscillation passes through the band quickly). The pulse's figures then count
+    the clipped part (lower bounds). Never reaches back into the pulse before.
+    """
+    sat = saturated.any(axis=1)
+    excursions = merge_runs(runs(out_of_band | sat), merge)
+    out: list[tuple[int, int]] = []
+    for p0, p1 in pulses:
+        floor = out[-1][1] if out else 0
+        start = p0
+        for e0, e1 in excursions:
+            if e0 <= p0 < e1:
+                lead = np.flatnonzero(sat[max(e0, floor) : p0])
+                if lead.size:
+                    start = max(e0, floor) + int(lead[0])
+                break
+        out.append((start, p1))
+    return out
+
+
+def _pulse_start_s(t_s: np.ndarray, dyn_g: np.ndarray, i0: int, clipped_at_start: bool, detect_g: float) -> float:
+    """A shock's time, as a shock logger stamps an event: where the signal first passed the
+    threshold (between samples, linear), or where the part first railed when the pulse begins
+    clipped (the threshold was passed there or later, inside the clipped span: no later sample
+    is a better estimate)."""
+    if clipped_at_start or i0 == 0:
+        return float(t_s[i0])
+    return _crossing(t_s, dyn_g, i0, detect_g)
 
 
 def ringing_fraction(dyn: np.ndarray, fs: float, fc: float) -> float:

@@ -6,6 +6,7 @@ The windows are what the standard board's burst holds: 200 Hz, clipped at 1.7 g 
 
 import numpy as np
 import pytest
+from scipy import signal
 from transport_testkit import G, Logger, at_rest_context
 
 from transport.shocks import analyse_window
@@ -87,3 +88,46 @@ def test_a_drop_thrown_up_strikes_as_from_its_apex():
     (d,) = analyse_window(lg.window(), at_rest_context()).drops
     assert d.fall_time_s == pytest.approx(t_ff, abs=0.01)
     assert d.height_m == pytest.approx(1.0**2 / (2 * G), abs=0.02)
+
+
+def through_bandwidth(lg: Logger, bandwidth_hz: float) -> None:
+    """The part's own 2-pole low-pass (the ADIS16209's 50 Hz), settled at rest on the first sample."""
+    b, a = signal.butter(2, bandwidth_hz, fs=lg.rate_hz)
+    zi = signal.lfilter_zi(b, a)[:, None] * lg.acc[:1]
+    lg.acc = signal.lfilter(b, a, lg.acc, axis=0, zi=zi)[0]
+
+
+@pytest.mark.parametrize("period_s, peak_g", [(0.25, 2.0), (0.4, 2.5), (0.6, 1.8)])
+def test_a_clipped_bump_is_timed_where_the_part_railed_not_on_its_return(period_s, peak_g):
+    """A rough road's bump on the standard board: the heave's up-lobe (1 + peak_g on the vertical)
+    clips at +1.7 g, whose dynamic lower bound is only 0.7 g; the down-lobe shows the 1.5 g. The
+    shock passed 1.5 g as the bump began (the truth's and a logger's time: the first crossing),
+    not half a bump later on the return."""
+    lg = Logger(1.2, RATE_HZ)
+    heave(lg, 0.2, period_s, peak_g)
+    through_bandwidth(lg, 50.0)
+    (s,) = analyse_window(lg.window(range_g=RANGE_G, source="burst"), at_rest_context()).shocks
+    assert s.t_s == pytest.approx(0.2, abs=0.02)
+    assert s.quality == "saturated" and s.lower_bound  # the up-lobe passed the range: no peak claimed
+
+
+@pytest.mark.parametrize("period_s, peak_g", [(0.25, 2.0), (0.4, 2.5), (0.6, 1.8)])
+def test_the_same_bump_on_the_high_g_part_is_timed_and_measured(period_s, peak_g):
+    """The high-g variant's burst (ADXL375, 3200 Hz, +-200 g, 20 ms before the trigger and 80 ms
+    after: simulator/bursts.py HIGHG_WINDOW) sees the up-lobe whole: its time is the first
+    crossing of 1.5 g, its peak measured."""
+    lg = Logger(0.1, 3200.0, noise_g=0.005)
+    heave(lg, 0.02, period_s, peak_g)
+    (s,) = analyse_window(lg.window(source="burst"), at_rest_context()).shocks
+    assert s.t_s == pytest.approx(0.02, abs=0.002)
+    assert s.quality == "measured"
+    assert s.peak_dynamic_g == pytest.approx(peak_g, rel=0.1)
+
+
+def test_a_shock_is_timed_between_samples_where_it_crossed():
+    """At 200 Hz a sample is 5 ms: the time is the interpolated crossing of 1.5 g, not the sample after."""
+    lg = Logger(0.8, RATE_HZ, noise_g=0.0)
+    lg.half_sine(0.2012, 0.1, 1.6 / 0.999, direction=(1.0, 0.0, 0.0))  # crosses 1.5 g at 0.2012 + 0.1 asin(0.9366)/pi
+    t_cross = 0.2012 + 0.1 * np.arcsin(1.5 * 0.999 / 1.6) / np.pi
+    (s,) = analyse_window(lg.window(source="burst"), at_rest_context()).shocks
+    assert s.t_s == pytest.approx(t_cross, abs=0.002)
