@@ -193,8 +193,10 @@ def analyse_window(w: AccelWindow, ctx: Context, cfg: ShockConfig = ShockConfig(
     an = np.linalg.norm(a, axis=1) / g
     dyn = a - ctx.gravity_body(w.t_s)
     range_g = None if w.acc_range_mps2 is None else w.acc_range_mps2 / G0_MPS2
-    # a sample identical on all three axes to the one before is a held one (data lost), unless clipped
-    held = np.concatenate([[False], np.all(a[1:] == a[:-1], axis=1)]) & ~w.saturated.all(axis=1)
+    # a sample identical on all three axes to the one before is a held one (data lost), unless an
+    # axis is clipped: a railed axis repeats its range by nature, and beside it the other two axes
+    # of a part at rest repeat their quantised counts (the ADIS16209's 0.24 mg) without any loss
+    held = np.concatenate([[False], np.all(a[1:] == a[:-1], axis=1)]) & ~w.saturated.any(axis=1)
     held_pulses = []
 
     # at kilohertz rates a part's noise crosses the levels by itself (an ADXL375's 4-5 mg/sqrt(Hz)

@@ -131,3 +131,17 @@ def test_a_shock_is_timed_between_samples_where_it_crossed():
     t_cross = 0.2012 + 0.1 * np.arcsin(1.5 * 0.999 / 1.6) / np.pi
     (s,) = analyse_window(lg.window(source="burst"), at_rest_context()).shocks
     assert s.t_s == pytest.approx(t_cross, abs=0.002)
+
+
+def test_a_clipped_sample_beside_quiet_axes_is_not_held_data():
+    """On the standard board a railed vertical axis repeats +1.7 g, and the quiet horizontal axes
+    may repeat their quantised counts too: that sample is clipped, not held (no data was lost),
+    and the bump is still a shock."""
+    lg = Logger(1.2, RATE_HZ, noise_g=0.0)
+    heave(lg, 0.2, 0.4, 2.5)
+    w = lg.window(range_g=RANGE_G, source="burst")
+    w.acc_mps2[:, :2] = 0.0  # horizontal axes below one LSB of noise: repeated counts
+    found = analyse_window(w, at_rest_context())
+    assert found.held == []
+    (s,) = found.shocks
+    assert s.t_s == pytest.approx(0.2, abs=0.02)
