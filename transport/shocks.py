@@ -61,6 +61,7 @@ class ShockConfig:
     )
     max_duration_s: float = 1.0  # longer above detect_g is a sustained acceleration (a lift, braking), not a shock
     min_dv_mps: float = 0.3
+    held_min_run: int = 2  # consecutive repeated samples (all three axes) that are held data, not chance
     min_samples: int = 5  # samples across a pulse for its figures to count as measured (peak within 4.9 %)
     velocity_lowpass_hz: float = 50.0
     detect_lowpass_hz: float = 500.0  # pulses are found on acceleration low-passed here (from 2 kHz)
@@ -197,6 +198,12 @@ def analyse_window(w: AccelWindow, ctx: Context, cfg: ShockConfig = ShockConfig(
     # axis is clipped: a railed axis repeats its range by nature, and beside it the other two axes
     # of a part at rest repeat their quantised counts (the ADIS16209's 0.24 mg) without any loss
     held = np.concatenate([[False], np.all(a[1:] == a[:-1], axis=1)]) & ~w.saturated.any(axis=1)
+    # ... and held twice or more in a row: a coarse part's noise repeats all three counts once by
+    # chance (the ADXL375's 49 mg LSB under 0.2 g of noise: a few per hundred samples), twice in a
+    # row about never; a logger that lost data holds it for several samples (BROAD's: 3-5)
+    for h0, h1 in runs(held):
+        if h1 - h0 < cfg.held_min_run:
+            held[h0:h1] = False
     held_pulses = []
 
     # at kilohertz rates a part's noise crosses the levels by itself (an ADXL375's 4-5 mg/sqrt(Hz)

@@ -145,3 +145,18 @@ def test_a_clipped_sample_beside_quiet_axes_is_not_held_data():
     assert found.held == []
     (s,) = found.shocks
     assert s.t_s == pytest.approx(0.2, abs=0.02)
+
+
+def test_one_chance_repeat_of_a_coarse_part_is_not_held_data():
+    """The ADXL375 (49 mg per count, 0.2 g of noise at 3200 Hz) repeats all three counts of one
+    sample now and then by chance: the shock is still measured. Two repeats in a row are held data."""
+    lg = Logger(0.1, 3200.0, noise_g=0.2)
+    lg.half_sine(0.03, 0.02, 5.0, direction=(1.0, 0.0, 0.0))
+    w = lg.window(source="burst")
+    k = int(0.038 * 3200)
+    w.acc_mps2[k] = w.acc_mps2[k - 1]  # one chance repeat inside the pulse
+    (s,) = analyse_window(w, at_rest_context()).shocks
+    assert s.quality == "measured"
+    w.acc_mps2[k + 1] = w.acc_mps2[k]  # held twice: data lost
+    found = analyse_window(w, at_rest_context())
+    assert found.shocks == [] and len(found.held) == 1
