@@ -21,7 +21,7 @@ from transport.orientation import up_vector
 from transport.places import Positions, nearest_place
 from transport.quality import QualityConfig, detect_issues
 from transport.results import DataIssue, Drop, MotionPeriod, Shock, Stop, TripReport
-from transport.shocks import Context, ShockConfig, analyse_window
+from transport.shocks import Context, ShockConfig, analyse_window, join_split_pulses
 from transport.tilts import TiltConfig, detect_tilts
 from transport.trip import PlacedSegment, Trip, build_trip
 
@@ -100,9 +100,10 @@ def _shocks_and_drops(trip: Trip, cfg: DetectionConfig, place) -> tuple[list[Sho
         ctx = _context(trip, p, place, g)
         windows = [_on_trip_clock(w, p) for w in p.segment.bursts]
         spans = [w.span_s for w in windows if len(w)]
+        in_windows: list[Shock] = []
         for w in windows:
             found = analyse_window(w, ctx, cfg.shock)
-            shocks += found.shocks
+            in_windows += found.shocks
             drops += found.drops
             for t0, t1, n in found.held:
                 detail = f"the logger repeated {n} sample(s) inside a pulse: its shock figures are lost"
@@ -122,6 +123,7 @@ def _shocks_and_drops(trip: Trip, cfg: DetectionConfig, place) -> tuple[list[Sho
                         detail=detail,
                     )
                 )
+        shocks += join_split_pulses(in_windows, cfg.shock.merge_s)
         if p.segment.rate_hz >= HIGH_RATE_HZ and windows:
             continue  # the segment is its own high-rate window (a logger's CSV)
         s, d = detect_in_records(p, g, ctx, cfg.indicative)

@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 from scipy import signal
@@ -400,6 +400,48 @@ def _pulse_start_s(t_s: np.ndarray, dyn_g: np.ndarray, i0: int, clipped_at_start
     if clipped_at_start or i0 == 0:
         return float(t_s[i0])
     return _crossing(t_s, dyn_g, i0, detect_g)
+
+
+def join_split_pulses(shocks: list[Shock], merge_s: float) -> list[Shock]:
+    """Shocks of one segment's consecutive burst windows that are one pulse, joined.
+
+    The firmware starts a new burst as soon as one ends while |a| is still out of its band, so a
+    pulse longer than a burst (a 0.2-0.6 s road bump in the high-g variant's 100 ms windows)
+    comes as pieces, each a "shock" at its window's edge. Pieces closer than `merge_s` (the gap
+    that joins pulses within a window) are one shock: its time the first piece's, its peaks the
+    largest, its duration the span. The velocity change is the largest piece's (it is not
+    integrated across windows: a lower bound of the whole pulse's)."""
+    out: list[Shock] = []
+    for s in sorted(shocks, key=lambda e: e.t_s):
+        prev = out[-1] if out else None
+        if (
+            prev is None
+            or s.segment != prev.segment
+            or s.source != prev.source
+            or s.t_s - (prev.t_s + prev.duration_ms / 1000.0) > merge_s
+        ):
+            out.append(s)
+            continue
+        top = s if s.peak_dynamic_g > prev.peak_dynamic_g else prev
+        push = s if s.delta_v_mps > prev.delta_v_mps else prev
+        saturated = prev.lower_bound or s.lower_bound
+        worded = next(e for e in (prev, s) if e.lower_bound) if saturated else top
+        end_s = max(prev.t_s + prev.duration_ms / 1000.0, s.t_s + s.duration_ms / 1000.0)
+        out[-1] = replace(
+            prev,
+            quality=worded.quality,
+            label=worded.label,
+            peak_g=max(prev.peak_g, s.peak_g),
+            peak_dynamic_g=top.peak_dynamic_g,
+            peak_axis_g=tuple(a if abs(a) >= abs(b) else b for a, b in zip(prev.peak_axis_g, s.peak_axis_g)),
+            duration_ms=(end_s - prev.t_s) * 1000.0,
+            delta_v_mps=push.delta_v_mps,
+            face=push.face,
+            lower_bound=saturated,
+            saturated_ms=prev.saturated_ms + s.saturated_ms,
+            t_peak_s=top.t_peak_s,
+        )
+    return out
 
 
 def ringing_fraction(dyn: np.ndarray, fs: float, fc: float) -> float:

@@ -4,12 +4,14 @@ light knocks that clip the standard board's +-1.7 g read as shocks, a real drop 
 The windows are what the standard board's burst holds: 200 Hz, clipped at 1.7 g per axis.
 """
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 from scipy import signal
 from transport_testkit import G, Logger, at_rest_context
 
-from transport.shocks import analyse_window
+from transport.shocks import ShockConfig, analyse_window, join_split_pulses
 
 RATE_HZ = 200.0  # the ADIS16209 burst rate (simulator/bursts.py ADIS_WINDOW)
 RANGE_G = 1.7
@@ -160,3 +162,22 @@ def test_one_chance_repeat_of_a_coarse_part_is_not_held_data():
     w.acc_mps2[k + 1] = w.acc_mps2[k]  # held twice: data lost
     found = analyse_window(w, at_rest_context())
     assert found.shocks == [] and len(found.held) == 1
+
+
+def test_a_bump_longer_than_the_high_g_bursts_is_one_shock():
+    """The high-g variant's bursts last 100 ms (20 ms before the trigger) and the firmware starts
+    the next as one ends while |a| is still out of its band: a 0.23 s bump of 10 cm comes as three
+    bursts, each with a pulse at its edge. They are one shock, timed at the bump's start."""
+    lg = Logger(0.6, 3200.0, noise_g=0.005)
+    heave(lg, 0.2, 0.23, 4.0)
+    w = lg.window(source="burst")
+    pieces = []
+    for t_trig in (0.2, 0.3, 0.4):  # each burst: 20 ms before its trigger, 80 ms after
+        sel = (w.t_s >= t_trig - 0.02) & (w.t_s < t_trig + 0.08)
+        piece = replace(w, t_s=w.t_s[sel], acc_mps2=w.acc_mps2[sel], saturated=w.saturated[sel])
+        pieces += analyse_window(piece, at_rest_context()).shocks
+    assert len(pieces) >= 2  # split at the windows' edges
+    (s,) = join_split_pulses(pieces, ShockConfig().merge_s)
+    assert s.t_s == pytest.approx(0.2, abs=0.002)
+    assert s.peak_dynamic_g == pytest.approx(4.0, rel=0.1)
+    assert s.duration_ms > 150.0
