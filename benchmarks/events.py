@@ -20,7 +20,10 @@ Method (results in docs/benchmarks/events.md):
 
 Matching: an event matches a truth event of its kind within MATCH_S (one to one, nearest
 first); a detected shock that matches a weaker real pulse (a "minor" bump of 0.5-1.5 g) is not
-counted false. Run: .venv/bin/python benchmarks/events.py [--quick]
+counted false. The shock time error is also broken down by scenario, what struck (knock, bump),
+source, quality and whether a burst holds the truth's 1.5 g crossing (`shock_time`); --variant
+high-g runs the same trips on the high-g board (ADXL375 shock bursts).
+Run: .venv/bin/python benchmarks/events.py [--quick] [--variant standard|high-g] [--trips NAME:SEED,...]
 """
 
 from __future__ import annotations
