@@ -11,7 +11,11 @@ animation frames the page asks for while idle (Leaflet draws on change only: it 
 none). Wall-clock figures on a shared machine wait for a core: the load average is printed beside
 each visit.
 
-    .venv/bin/python benchmarks/trip_page.py [--scale 1.0] [--rounds 5]
+With --profile, one more cold visit runs under V8's sampling profiler (CDP `Profiler`) and
+Chrome's per-kind metrics (`Performance.getMetrics`: script, layout, style), and the CPU to usable
+is printed by where it went: by file and function (self time), and script / layout / style.
+
+    .venv/bin/python benchmarks/trip_page.py [--scale 1.0] [--rounds 5] [--profile]
 """
 
 from __future__ import annotations
@@ -100,6 +104,17 @@ def chromium_cpu_s() -> float:
     return sum(t for pid, (comm, _, t) in stats.items() if pid in mine and comm.startswith("chrom")) * tick_s
 
 
+def open_until_usable(page, url: str) -> None:
+    """Navigate, wait for the trip drawn (DRAWN), click the first event's row and wait for the
+    click's answer (ANSWERED)."""
+    page.goto(url)
+    page.wait_for_function(DRAWN, timeout=120_000)
+    first = page.locator("#events-table tbody tr[data-event]").first
+    if first.count():
+        first.click()
+    page.wait_for_function(ANSWERED, timeout=120_000)
+
+
 def visit(context, url: str) -> dict:
     """One visit: navigation to usable, to the basemap, the page's marks, the main thread's
     task time, what came from the server (requests and bytes) and the idle frames after."""
@@ -124,12 +139,7 @@ def visit(context, url: str) -> dict:
     cdp.on("Network.loadingFinished", lambda e: net.__setitem__("bytes", net["bytes"] + e["encodedDataLength"]))
     cpu0 = chromium_cpu_s()
     t0 = time.perf_counter()
-    page.goto(url)
-    page.wait_for_function(DRAWN, timeout=120_000)
-    first = page.locator("#events-table tbody tr[data-event]").first
-    if first.count():
-        first.click()
-    page.wait_for_function(ANSWERED, timeout=120_000)
+    open_until_usable(page, url)
     usable_s = time.perf_counter() - t0
     usable_task_s = task_s(cdp)
     usable_cpu_s = chromium_cpu_s() - cpu0
@@ -153,6 +163,58 @@ def visit(context, url: str) -> dict:
     row["network"] = dict(net)
     page.close()
     return row
+
+
+def profile_visit(context, url: str) -> dict:
+    """One cold visit to usable under V8's sampling profiler: the main thread's time by kind
+    (Chrome's metrics) and the JavaScript's self time by file and by function, largest first."""
+    page = context.new_page()
+    cdp = context.new_cdp_session(page)
+    cdp.send("Performance.enable")
+    cdp.send("Profiler.enable")
+    cdp.send("Profiler.setSamplingInterval", {"interval": 200})  # microseconds
+    cdp.send("Profiler.start")
+    open_until_usable(page, url)
+    metrics = {m["name"]: m["value"] for m in cdp.send("Performance.getMetrics")["metrics"]}
+    prof = cdp.send("Profiler.stop")["profile"]
+    marks = page.evaluate(MARKS)
+    page.close()
+    # self time of each node: its samples times the mean interval between samples
+    deltas_us = prof["timeDeltas"]
+    counts: dict[int, int] = {}
+    for node_id in prof["samples"]:
+        counts[node_id] = counts.get(node_id, 0) + 1
+    per_sample_ms = sum(deltas_us) / max(1, len(deltas_us)) / 1000
+    by_file: dict[str, float] = {}
+    by_function: dict[str, float] = {}
+    for node in prof["nodes"]:
+        ms = counts.get(node["id"], 0) * per_sample_ms
+        if not ms:
+            continue
+        frame = node["callFrame"]
+        name = frame["url"].rsplit("/", 1)[-1] or frame["functionName"]  # "(program)", "(idle)", "(garbage collector)"
+        by_file[name] = by_file.get(name, 0) + ms
+        fn = f"{frame['functionName'] or '(anonymous)'} {name}:{frame['lineNumber'] + 1}"
+        by_function[fn] = by_function.get(fn, 0) + ms
+
+    def top(d: dict[str, float], n: int) -> dict[str, int]:
+        return {k: round(v) for k, v in sorted(d.items(), key=lambda kv: -kv[1])[:n] if v >= 1}
+
+    return {
+        "main_thread_ms": {
+            k: round(metrics[v] * 1000)
+            for k, v in {
+                "tasks": "TaskDuration",
+                "script": "ScriptDuration",
+                "layout": "LayoutDuration",
+                "style": "RecalcStyleDuration",
+            }.items()
+        },
+        "self_ms_by_file": top(by_file, 15),
+        "self_ms_by_function": top(by_function, 25),
+        "marks_ms": marks,
+        "load_average": round(os.getloadavg()[0], 1),
+    }
 
 
 def summarise(rows: list[dict]) -> dict:
@@ -183,6 +245,7 @@ def main() -> None:
         "--scale", type=float, default=1.0, help="the storage box's duration scale (1: its full trip, about 4.4 h)"
     )
     ap.add_argument("--rounds", type=int, default=5, help="cold and warm visits, each")
+    ap.add_argument("--profile", action="store_true", help="and one cold visit under the profiler")
     args = ap.parse_args()
     out: dict[str, object] = {"scenario": "storage-box", "duration_scale": args.scale}
     image = simulate("storage-box", seed=1, duration_scale=args.scale).image()
@@ -224,6 +287,11 @@ def main() -> None:
                         context.add_cookies(srv.browser_cookies())
                         for kind in ("cold", "warm"):
                             visits[kind].append(visit(context, f"{srv.url}/#/dumps/{dump_id}/trip"))
+                        context.close()
+                    if args.profile:
+                        context = browser.new_context(viewport={"width": 1280, "height": 900})
+                        context.add_cookies(srv.browser_cookies())
+                        out["profile_cold"] = profile_visit(context, f"{srv.url}/#/dumps/{dump_id}/trip")
                         context.close()
                     browser.close()
                 for kind, rows in visits.items():

@@ -8,7 +8,7 @@ import { boardLabel } from "./fleet.js";
 import { calibrationFact, duration, esc, num, plural, utc } from "./format.js";
 import { replaceParams } from "./url.js";
 import { TripMap, modeStyle, tileSetting, saveTileSetting, kindStyle } from "./tripmap.js";
-import { prefetchBasemap } from "./basemap.js";
+import { startBasemap } from "./basemap.js";
 import { TripAxis } from "./triptime.js";
 import { EventTable, placeText } from "./eventtable.js";
 import { may } from "./roles.js";
@@ -157,7 +157,7 @@ async function mountTrip(el, { match, params }, refresh) {
   const id = Number(match[1]);
   el.innerHTML = `<p class="muted">Loading the trip of dump ${id}…</p>`;
   performance.mark("mrec:trip-mount");
-  prefetchBasemap(); // beside the trip's query; the map draws it when both are there
+  startBasemap(); // its worker's modules load beside the trip's query
   /** @type {Trip} */
   let trip;
   /** @type {import("./contract.js").Board[]} */

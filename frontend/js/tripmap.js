@@ -9,7 +9,7 @@
 
 import * as L from "../vendor/leaflet/leaflet-src.esm.js";
 import { esc } from "./format.js";
-import { FINE_ZOOM, boxOfBounds, cutBox, featuresIn, loadLevel, loadPlaces, within } from "./basemap.js";
+import { FINE_ZOOM, basemapIn, boxOfBounds, cutBox, within } from "./basemap.js";
 
 /** Leg modes (transport.motion.MODES): colour, SVG dash pattern and the label in the legend. */
 export const MODES = {
@@ -94,11 +94,10 @@ export class TripMap {
     this.selected = null;
     /** @type {{level: string, box: any, land: any, borders: any, places: any[], points: number} | null} what is drawn */
     this.basemap = null;
-    /** @type {any[] | null} */
-    this.places = null;
-    /** @type {{land: any, borders: any, points: number} | null} the coarse world, drawn once and kept */
+    /** @type {{land: any, borders: any, places: any[], points: number} | null} the coarse world, drawn once and kept */
     this.coarseLayers = null;
     this._basemapGeneration = 0;
+    this.ready = false; // drawBasemap was called
     this.tiles = null;
     this.disposed = false;
     this._onView = () => {
@@ -110,41 +109,46 @@ export class TripMap {
   }
 
   /**
-   * Draw the basemap (built-in, and the configured tile source above it if there is one), after
-   * the page as it is now has been painted, in the level of detail of the zoom (basemap.js): the
-   * world at 1:110m, or from FINE_ZOOM on 1:50m cut to the view and around it. Projecting the
-   * whole 1:50m world (80,000 points) was the page's longest task and held back the first click
-   * (issue 14 section 4); the trip, the table and the verdict come first. A zoom or a pan out of
-   * the cut draws the level again (`_onView`).
+   * Draw the basemap (built-in, and the configured tile source above it if there is one) in the
+   * level of detail of the zoom (basemap.js): the world at 1:110m, or from FINE_ZOOM on 1:50m cut
+   * to the view and around it. The level is asked of the basemap's worker at once (the view is
+   * the trip's, setTrip fits it without animation) and drawn after the page as it is now has
+   * been painted: the trip, the table and the verdict come first, and the main thread never
+   * parses a level (the 1:50m parse was the task that held back the first click, issue 14
+   * section 4). A zoom or a pan out of the cut draws the level again (`_onView`).
    */
   async drawBasemap() {
-    const places = await loadPlaces();
-    await afterPaint();
     if (this.disposed) return;
-    this.places = places;
+    this.ready = true;
+    const painted = afterPaint();
     this.map.attributionControl.setPrefix("Leaflet");
     this.map.attributionControl.addAttribution("Natural Earth (world-atlas) · places: GeoNames");
     const tiles = tileSetting();
     if (tiles) this.tiles = L.tileLayer(tiles.url, { attribution: esc(tiles.attribution), maxZoom: 19 }).addTo(this.map);
-    await this.showLevel();
+    await this.showLevel(painted);
   }
 
   /**
    * The level of detail this view needs, drawn unless it is drawn already: the coarse world
    * (kept once drawn), or the fine level cut to a box around the view. The layers drawn before
    * stay until the new ones are complete, so the map never shows no land.
+   * @param {Promise<unknown>} [painted] drawn only once this has resolved
    */
-  async showLevel() {
-    if (!this.places || this.disposed) return;
+  async showLevel(painted) {
+    if (!this.ready || this.disposed) return;
     const fine = this.map.getZoom() >= FINE_ZOOM;
     const shown = this.basemap;
     if (!fine && shown?.level === "coarse") return;
     if (fine && shown?.level === "fine" && within(boxOfBounds(this.map.getBounds()), shown.box)) return;
-    const generation = (this._basemapGeneration = (this._basemapGeneration || 0) + 1);
-    const lv = await loadLevel(fine ? "fine" : "coarse");
-    if (this.disposed || generation !== this._basemapGeneration) return;
+    const generation = ++this._basemapGeneration;
+    const level = fine ? "fine" : "coarse";
     const box = fine ? cutBox(this.map.getBounds()) : null;
-    const drawn = !fine && this.coarseLayers ? this.coarseLayers : await this.buildLayers(featuresIn(lv, box), generation);
+    let drawn = !fine ? this.coarseLayers : null;
+    if (!drawn) {
+      const [cut] = await Promise.all([basemapIn(level, box), painted]);
+      if (this.disposed || generation !== this._basemapGeneration) return;
+      drawn = await this.buildLayers(cut, generation);
+    }
     if (!drawn || this.disposed || generation !== this._basemapGeneration) return;
     if (!fine) this.coarseLayers = drawn;
     if (shown && shown.land !== drawn.land) {
@@ -160,37 +164,39 @@ export class TripMap {
       drawn.land.addTo(this.map);
       drawn.borders.addTo(this.map);
     }
-    this.basemap = { level: lv.level, box, land: drawn.land, borders: drawn.borders, places: this.places, points: drawn.points };
+    this.basemap = { level, box, land: drawn.land, borders: drawn.borders, places: drawn.places, points: drawn.points };
     this.overlay.bringToFront?.();
     this.drawPlaces();
-    performance.mark(`mrec:trip-basemap-${lv.level}`);
+    performance.mark(`mrec:trip-basemap-${level}`);
     if (!shown) performance.mark("mrec:trip-basemap-drawn"); // benchmarks/trip_page.py reads it
   }
 
   /**
-   * The land and border layers of some features, filled about POINTS_PER_SLICE points per task
+   * The land and border layers of a level's cut, filled about POINTS_PER_SLICE points per task
    * off the map (so no canvas redraw between slices), giving the page back between slices. Null:
    * the map was disposed, or a newer view asked for another level, meanwhile.
-   * @param {{land: any[], borders: any[], points: number}} features @param {number} generation
+   * @param {import("./basemap_cut.js").Cut} cut @param {number} generation
    */
-  async buildLayers(features, generation) {
+  async buildLayers(cut, generation) {
     const common = { renderer: this.baseRenderer, interactive: false };
     // the land's outline is the coastline: one layer, not a second copy of its points
     const land = L.geoJSON(null, { ...common, style: { color: COAST, weight: 1, fill: true, fillColor: LAND, fillOpacity: 1 } });
     const borders = L.geoJSON(null, { ...common, style: { color: BORDER, weight: 0.8, dashArray: "4 3", fill: false } });
+    const parts = [
+      ...cut.land.map((rings) => [land, { type: "Polygon", coordinates: rings }, rings.reduce((n, r) => n + r.length, 0)]),
+      ...cut.borders.map((line) => [borders, { type: "LineString", coordinates: line }, line.length]),
+    ];
     let points = 0;
-    for (const [group, parts] of [[land, features.land], [borders, features.borders]]) {
-      for (const part of parts) {
-        group.addData(part);
-        points += part.geometry.coordinates.flat(1).length;
-        if (points >= POINTS_PER_SLICE) {
-          points = 0;
-          await new Promise((resolve) => setTimeout(resolve, 0));
-          if (this.disposed || generation !== this._basemapGeneration) return null;
-        }
+    for (const [group, geometry, n] of parts) {
+      group.addData({ type: "Feature", properties: {}, geometry });
+      points += n;
+      if (points >= POINTS_PER_SLICE) {
+        points = 0;
+        await new Promise((resolve) => setTimeout(resolve, 0));
+        if (this.disposed || generation !== this._basemapGeneration) return null;
       }
     }
-    return { land, borders, points: features.points };
+    return { land, borders, places: cut.places, points: cut.points };
   }
 
   /** Label the largest places in view that do not overlap (about one per 150 x 24 px). */
@@ -202,7 +208,7 @@ export class TripMap {
     const minPop = zoom <= 3 ? 3e6 : zoom <= 5 ? 5e5 : zoom <= 7 ? 1.5e5 : 0;
     const taken = new Set();
     let n = 0;
-    for (const [lon, lat, pop, name] of this.places) {
+    for (const [lon, lat, pop, name] of this.basemap.places) {
       if (pop < minPop) break; // largest first
       if (!bounds.contains([lat, lon])) continue;
       const p = this.map.latLngToContainerPoint([lat, lon]);
@@ -298,7 +304,8 @@ export class TripMap {
     }
     this.renderLegend([...new Set(legs.map((l) => l.mode))]);
     const b = this.overlay.getBounds();
-    if (b.isValid()) this.map.fitBounds(b, { padding: [24, 24], maxZoom: 16 });
+    // at once, not animated: the basemap's level is chosen from this view (drawBasemap)
+    if (b.isValid()) this.map.fitBounds(b, { padding: [24, 24], maxZoom: 16, animate: false });
   }
 
   /** Highlight one event's marker and bring it into view. @param {number | null} id */

@@ -35,6 +35,8 @@ def test_the_map_draws_the_basemap_and_every_leg_offline(site, make_page, output
     trip = site["trip"]
     assert trip["legs"] and trip["events"], "the storage box's trip has legs and events"
     rp = make_page(1280, 900)
+    requested: list[str] = []
+    rp.page.on("request", lambda r: requested.append(r.url))
     page = open_trip(rp, site)
     page.screenshot(path=str(output_dir / "trip-01-page-1280x900.png"), full_page=True)
 
@@ -42,10 +44,20 @@ def test_the_map_draws_the_basemap_and_every_leg_offline(site, make_page, output
     drawn = page.evaluate(
         """() => { const m = window.mrec.trip.map, b = m.basemap;
              const parts = (g) => g.getLayers().reduce((n, l) => n + l.getLatLngs().length, 0);
-             return {land: parts(b.land), borders: parts(b.borders), places: b.places.length,
+             return {land: parts(b.land), borders: parts(b.borders), places: b.places, box: b.box,
                      level: b.level, zoom: m.map.getZoom(), points: b.points}; }"""
     )
-    assert drawn["land"] > 0 and drawn["places"] > 1000, drawn  # borders only where the cut has any
+    assert drawn["land"] > 0, drawn  # borders only where the cut has any
+    # the places to label are those in the cut, largest first
+    box, places = drawn["box"], drawn["places"]
+    assert places and all(box["west"] <= p[0] <= box["east"] and box["south"] <= p[1] <= box["north"] for p in places)
+    assert [p[2] for p in places] == sorted((p[2] for p in places), reverse=True)
+    # only the level this zoom needs was fetched (1:50m), and by the basemap's worker, not the page
+    assert any(u.endswith("/countries-50m.json") for u in requested), requested
+    assert not any(u.endswith("/countries-110m.json") for u in requested), requested
+    assert [w.url.rsplit("/", 1)[-1] for w in page.workers] == ["basemap_worker.js"]
+    on_page = page.evaluate("() => performance.getEntriesByType('resource').map((e) => e.name)")
+    assert not any("/vendor/basemap/" in u for u in on_page), on_page
     # levels of detail (js/basemap.js): zoomed in to the trip, Natural Earth 1:50m cut to the
     # view and around it, a fraction of the whole 1:50m world's 80,617 points
     assert drawn["zoom"] >= 4 and drawn["level"] == "fine", drawn
