@@ -1,6 +1,7 @@
 """What a page costs to open, structurally (issue 14 section 4, "usable in under 1 s"; the
 timings themselves are in benchmarks/trip_page.py): the trip page loads neither the charts
-(uPlot) nor the 3D viewer's code, the fleet page no map, and a second visit to the trip page
+(uPlot) nor the 3D viewer's code, the fleet page no map, the trip page's basemap only the
+level of detail its zoom needs, and a second visit to the trip page
 fetches no static file from the server again (they are under a release path, cached for good:
 backend/api/static.py). Measured with Chrome's own network events, on a real server."""
 
@@ -42,6 +43,17 @@ class Network:
         ]
 
 
+def worker_fetches(worker) -> list[tuple[str, int]]:
+    """A Web Worker's fetches so far (its own resource timeline): the URL and the bytes
+    transferred (0 when the browser's cache answered)."""
+    return [
+        (u, size)
+        for u, size in worker.evaluate(
+            "() => performance.getEntriesByType('resource').map((e) => [e.name, e.transferSize])"
+        )
+    ]
+
+
 @pytest.fixture
 def trip_dump(server, client, worker, dump_image) -> int:
     body = upload(client, dump_image)
@@ -58,9 +70,14 @@ def test_the_trip_page_loads_only_its_code_and_a_second_visit_fetches_no_static_
     assert any(u.endswith("/js/trip.js") for u in loaded) and any("leaflet" in u for u in loaded)
     for code in ("viewer3d.js", "charts.js", "uPlot.esm.js", "recording.js", "live.js"):
         assert not any(u.endswith(code) for u in loaded), f"the trip page loaded {code}"
-    # the page's files are under one release path, cached for good
+    # the page's files are under one release path, cached for good (the basemap's worker too)
     scripts = [u for u in loaded if u.endswith(".js")]
     assert scripts and all("/r/" in u for u in scripts), scripts
+    # the basemap's worker (its requests are its own, not the page's: read its resource timeline)
+    # fetched the level the trip's zoom needs (1:50m) and the places, once each; the 1:110m world not at all
+    (worker,) = rp.page.workers
+    assert "/r/" in worker.url and worker.url.endswith("/js/basemap_worker.js"), worker.url
+    assert sorted(u.rsplit("/", 1)[-1] for u, _ in worker_fetches(worker)) == ["countries-50m.json", "places.json"]
 
     # a second visit in the same browser: only the page itself (1.6 kB, `no-cache`: asked for again,
     # a 304 where the browser revalidates) comes from the server; no script, style or basemap
@@ -71,6 +88,9 @@ def test_the_trip_page_loads_only_its_code_and_a_second_visit_fetches_no_static_
     fetched = again.from_server(server.url)
     assert [r["url"] for r in fetched] == [f"{server.url}/"], fetched
     assert any(r["from_cache"] and r["url"].endswith("/js/trip.js") for r in again.responses)
+    # the worker's files too come from the cache: nothing transferred
+    (worker,) = page.workers
+    assert [size for _, size in worker_fetches(worker)] == [0, 0], worker_fetches(worker)
     assert rp.errors == []
 
 
