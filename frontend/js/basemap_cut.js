@@ -17,10 +17,15 @@ import { clipPolygon, clipPolyline } from "../vendor/lineclip/index.js";
  * @typedef {{level: string, box: Box | null, land: Ring[][], borders: Ring[], places: Place[], points: number}} Cut
  */
 
-/** @param {Ring} pts @returns {Box} */
+/**
+ * A line's bounding box. An indexed loop: destructuring each point (`for (const [x, y] of pts)`)
+ * made this the page's largest JavaScript cost over the 1:50m level's 80,617 points (the profile
+ * in docs/benchmarks/frontend.md). @param {Ring} pts @returns {Box}
+ */
 export function boxOf(pts) {
   let west = Infinity, south = Infinity, east = -Infinity, north = -Infinity;
-  for (const [x, y] of pts) {
+  for (let i = 0; i < pts.length; i++) {
+    const x = pts[i][0], y = pts[i][1];
     if (x < west) west = x;
     if (x > east) east = x;
     if (y < south) south = y;
