@@ -9,7 +9,7 @@
 
 import * as L from "../vendor/leaflet/leaflet-src.esm.js";
 import { esc } from "./format.js";
-import { FINE_ZOOM, basemapIn, boxOfBounds, cutBox, within } from "./basemap.js";
+import { COARSE_MIN_POPULATION, FINE_ZOOM, basemapIn, boxOfBounds, cutBox, within } from "./basemap.js";
 
 /** Leg modes (transport.motion.MODES): colour, SVG dash pattern and the label in the legend. */
 export const MODES = {
@@ -205,7 +205,7 @@ export class TripMap {
     if (!this.basemap || this.tiles) return; // a tile source has its own names
     const bounds = this.map.getBounds().pad(0.05);
     const zoom = this.map.getZoom();
-    const minPop = zoom <= 3 ? 3e6 : zoom <= 5 ? 5e5 : zoom <= 7 ? 1.5e5 : 0;
+    const minPop = zoom < FINE_ZOOM ? COARSE_MIN_POPULATION : zoom <= 5 ? 5e5 : zoom <= 7 ? 1.5e5 : 0;
     const taken = new Set();
     let n = 0;
     for (const [lon, lat, pop, name] of this.basemap.places) {
