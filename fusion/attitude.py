@@ -619,6 +619,7 @@ def _north_orthogonal(n, r):
 def _heading_update(s, P, mag, mref, dt, p, wk):
     """Heading from the magnetometer: the sample checked against the field's reference, then the
     update of n (eq. (4)'s first column). Returns the step's flags (F_MAG_DISTURBED, F_MAG_USED)."""
+    _declination_change(s, mref[2], wk)
     if not (p.use_mag > 0.0 and mag[0] == mag[0] and mag[1] == mag[1] and mag[2] == mag[2]):
         return 0
     mn, dip, sin_dip = field_norm_dip(mag, s.x[0:3])
@@ -668,6 +669,28 @@ def _field_disturbed(s, mn, dip, mref, dt, p):
 
 
 @jit(inline=True)
+def _declination_change(s, decl_rad, wk):
+    """Take the declination (magnetic to true north, rad) for this step; n follows a change of it.
+
+    A new declination (the live path learns it at the first fix, after heading has run on
+    magnetic north) is a new reference for north, not a measurement: n turns by the change about
+    r at once, as measured_north turns the field, so heading is true from that sample on. Weighed
+    in as a measurement it took minutes (the heading filter's gain is small once it has settled)
+    and left the live heading the declination away from the batch's, which has it from the start.
+    """
+    if decl_rad == s.decl_rad and s.decl_cos != 0.0:
+        return
+    if s.heading_set != 0.0 and s.decl_cos != 0.0:
+        n_prev = wk.n_prev
+        n_prev[0], n_prev[1], n_prev[2] = s.n[0], s.n[1], s.n[2]
+        rotate_about(n_prev, s.x[0:3], decl_rad - s.decl_rad, s.n)
+        orthonormalise(s.n, s.x[0:3])
+    s.decl_rad = decl_rad
+    s.decl_cos = math.cos(decl_rad)
+    s.decl_sin = math.sin(decl_rad)
+
+
+@jit(inline=True)
 def _north_update(s, P, mag, sin_dip, mref, p, wk):
     """The scalar heading update of n toward the measured true north (fusion.heading); True if used.
 
@@ -677,10 +700,6 @@ def _north_update(s, P, mag, sin_dip, mref, p, wk):
     n = s.n
     r = s.x[0:3]
     nm = wk.north_meas
-    if mref[2] != s.decl_rad or s.decl_cos == 0.0:
-        s.decl_rad = mref[2]
-        s.decl_cos = math.cos(mref[2])
-        s.decl_sin = math.sin(mref[2])
     if not measured_north(mag, r, s.decl_cos, s.decl_sin, nm):
         return False
     if s.heading_set == 0.0:
