@@ -2,7 +2,8 @@
 
 Data: a synthetic tumbling board (gyro, accelerometer, magnetometer, pressure) as a 4.5 h 5 Hz
 recording (81,000 records) and a 1 h 100 Hz one (360,000). Compile time is measured in a fresh
-numba cache and reported apart. vqf and imufusion run on the same arrays.
+numba cache and reported apart, beside vqf's own first call in a new process (vqf ships compiled
+C++, so it has none to pay). vqf and imufusion run on the same arrays.
 Run: .venv/bin/python benchmarks/fusion_speed.py
 """
 
@@ -90,6 +91,15 @@ def main() -> None:
         env=dict(os.environ),
     )
     cached_s = float(cached.stdout.strip().splitlines()[-1])
+    # what the compared library costs on its first call in a new process (vqf ships compiled C++)
+    vqf_probe = (
+        "import sys, time; t0 = time.perf_counter(); sys.path.insert(0, sys.argv[1]); "
+        "from fusion_speed import recording; from vqf import VQF, offlineVQF; import numpy as np; "
+        "t, w, a, m, p = recording(1000, 100.0); g, a, m = (np.ascontiguousarray(x) for x in (w, a, m)); "
+        "VQF(0.01).updateBatch(g, a, m); offlineVQF(g, a, m, 0.01); print(time.perf_counter() - t0)"
+    )
+    vqf_first = subprocess.run([sys.executable, "-c", vqf_probe, here], capture_output=True, text=True)
+    vqf_first_s = float(vqf_first.stdout.strip().splitlines()[-1]) if vqf_first.returncode == 0 else float("nan")
     cpu = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
     model = next(
         (line.split(":", 1)[1].strip() for line in cpu.splitlines() if line.startswith("Model name")),
@@ -101,6 +111,7 @@ def main() -> None:
     print(f"date: {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
     print(f"compile (fresh cache, import + first call): {compile_s:.1f} s")
     print(f"later runs (cache filled, new process, import + first call): {cached_s:.1f} s")
+    print(f"vqf, new process, import + first call (online and offline): {vqf_first_s:.2f} s")
     print(f"load average: {' '.join(f'{v:.1f}' for v in os.getloadavg())}")
     print()
     print(
