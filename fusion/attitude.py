@@ -179,6 +179,7 @@ class FilterParams:
     gyro_scale_corr_s: float = 1.0  # a scale error acts coherently over about this long
     acc_corr_s: float = 0.0  # correlation time of the averaged force for R (0: the averaging time)
     smooth_lowpass_s: float = 3.0  # batch: time constant of the zero-phase average (no lag, so longer)
+    smooth_lowpass_order: float = 2.0  # batch: 2 second-order Butterworth (as offline VQF), 1 first-order
     gyro_range_rps: float = math.inf  # a reading at or beyond this is saturated
     acc_noise_density_g: float = 0.00018  # g/sqrt(Hz): white noise, what remains of acc_noise_g standing still
     gps_speed_noise_mps: float = 0.1  # a fix's speed noise (receivers ~0.05); 0: no velocity difference

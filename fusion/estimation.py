@@ -2,9 +2,9 @@
 two forward passes, a zero-phase average and the RTS smoother.
 
 Pass 1, `fusion.attitude.forward_frame`, gives the quasi-inertial frame (gyro-only attitude with
-the estimated drift; it stores only that and the flags); the specific force is averaged in that frame by a first-order low-pass run
-forward then backward (`centred_average`: zero phase, so a longer window than the live filter can
-afford); pass 2 uses that average as the measurement, and `fusion.smoother.smooth` runs backwards
+the estimated drift; it stores only that and the flags); the specific force is averaged in that
+frame by a second-order Butterworth low-pass run forward then backward (`centred_average`: zero
+phase, so a longer window than the live filter can afford; `FilterParams.smooth_lowpass_order`); pass 2 uses that average as the measurement, and `fusion.smoother.smooth` runs backwards
 over its stored states.
 """
 
@@ -31,34 +31,57 @@ from fusion.jit import jit
 from fusion.smoother import new_work, smooth
 
 
+def butterworth2_coefficients(tau_s: float, dt_s: float) -> np.ndarray:
+    """(b0, b1, b2, a1, a2) of the second-order Butterworth low-pass VQF averages the force with
+    (Laidig & Seel 2023; vqf's filterCoeffs): fc = sqrt(2) / (2 pi tau), bilinear transform."""
+    fc_hz = math.sqrt(2.0) / (2.0 * math.pi) / tau_s
+    c = math.tan(math.pi * fc_hz * dt_s)
+    d = c * c + math.sqrt(2.0) * c + 1.0
+    b0 = c * c / d
+    return np.array([b0, 2.0 * b0, b0, 2.0 * (c * c - 1.0) / d, (1.0 - math.sqrt(2.0) * c + c * c) / d])
+
+
 def centred_average(
-    t: np.ndarray, y: np.ndarray, qg: np.ndarray, tau_s: float, breaks: np.ndarray | None = None
+    t: np.ndarray,
+    y: np.ndarray,
+    qg: np.ndarray,
+    tau_s: float,
+    breaks: np.ndarray | None = None,
+    order: int = 1,
 ) -> np.ndarray:
-    """y averaged in the quasi-inertial frame by a first-order low-pass run forward then backward.
+    """y averaged in the quasi-inertial frame by a low-pass run forward then backward.
 
     Zero phase: the residual of a bounded-velocity motion is (v(t+T) - v(t-T)) / 2T, with no lag.
-    Missing samples are held from the last valid one. `breaks` (bool per sample, e.g. saturated
-    gyro) cut the average: the quasi-inertial frame is not continuous across them.
+    order 1: a first-order low-pass of time constant tau_s; order 2: the second-order Butterworth
+    of the same tau (`butterworth2_coefficients`), whose pass band reaches further (it follows the
+    quasi-inertial frame's own drift) and whose stop band falls twice as steeply (it keeps more of
+    a hand's or vehicle's own acceleration out). Missing samples are held from the last valid one.
+    `breaks` (bool per sample, e.g. saturated gyro) cut the average: the quasi-inertial frame is not
+    continuous across them.
     """
     if breaks is not None and breaks.any():
         out = np.empty_like(y)
         cuts = np.concatenate([[0], np.flatnonzero(breaks), [t.shape[0]]])
         for a, b in zip(cuts[:-1], cuts[1:]):
             if b > a:
-                out[a:b] = centred_average(t[a:b], y[a:b], qg[a:b], tau_s) if b - a >= 2 else y[a:b]
+                out[a:b] = centred_average(t[a:b], y[a:b], qg[a:b], tau_s, None, order) if b - a >= 2 else y[a:b]
         return out
     ok = np.isfinite(y).all(axis=1) & (np.abs(qg).sum(axis=1) > 0)
     if ok.sum() < 2:
         return y.copy()
     dt = float(np.median(np.diff(t)))
-    alpha = 1.0 - np.exp(-dt / tau_s)
+    if order == 2:
+        coef = butterworth2_coefficients(tau_s, dt)
+    else:
+        coef = np.array([1.0 - np.exp(-dt / tau_s), 0.0, 0.0, 0.0, 0.0])
     n = t.shape[0]
     out = np.empty((n, 3))
     _lowpass_in_frame(
         np.ascontiguousarray(y, dtype=np.float64),
         np.ascontiguousarray(qg),
         ok,
-        alpha,
+        coef,
+        order == 2,
         np.empty((n, 3)),
         np.empty((n, 3)),
         out,
@@ -66,12 +89,31 @@ def centred_average(
     return out
 
 
+@jit(inline=True)
+def _biquad_pass(x, out, i, c, start, stop, step):
+    """Axis i of x through the biquad c = (b0, b1, b2, a1, a2) (transposed direct form II) from
+    start toward stop, its state at rest on the first sample (no start-up transient)."""
+    b0, b1, b2, a1, a2 = c[0], c[1], c[2], c[3], c[4]
+    x0 = x[start, i]
+    z1 = x0 * (1.0 - b0)
+    z2 = x0 * (b2 - a2)
+    k = start
+    while k != stop:
+        v = x[k, i]
+        o = b0 * v + z1
+        z1 = b1 * v - a1 * o + z2
+        z2 = b2 * v - a2 * o
+        out[k, i] = o
+        k += step
+
+
 @jit
-def _lowpass_in_frame(y, qg, ok, alpha, a, fwd, out):
+def _lowpass_in_frame(y, qg, ok, coef, second_order, a, fwd, out):
     """centred_average's loop (compiled): y rotated into the quasi-inertial frame (a missing sample
-    held from the last valid one), a first-order low-pass run forward from the first valid sample,
-    then backward from the end, rotated back into each sample's body axes. The same arithmetic as
-    the numpy/scipy form it replaced (tests/fusion/test_batch_speed.py compares them)."""
+    held from the last valid one), a low-pass run forward from the first valid sample, then
+    backward from the end, rotated back into each sample's body axes. First order (coef[0] is its
+    gain): the same arithmetic as the numpy/scipy form it replaced (tests/fusion/test_batch_speed.py
+    compares them); second order: the Butterworth biquad coef."""
     n = y.shape[0]
     h0 = 0.0
     h1 = 0.0
@@ -85,8 +127,15 @@ def _lowpass_in_frame(y, qg, ok, alpha, a, fwd, out):
         a[k, 0] = h0
         a[k, 1] = h1
         a[k, 2] = h2
+    if second_order:
+        for i in range(3):
+            for k in range(max(first, 0)):
+                a[k, i] = a[max(first, 0), i]
+            _biquad_pass(a, fwd, i, coef, 0, n, 1)
+            _biquad_pass(fwd, a, i, coef, n - 1, -1, -1)
+    alpha = coef[0]
     keep = 1.0 - alpha
-    for i in range(3):
+    for i in range(3 if not second_order else 0):
         z = keep * a[max(first, 0), i]
         for k in range(n):
             v = alpha * a[k, i] + z
@@ -222,7 +271,8 @@ def estimate(
         )
         p = prm[0]
         tau_s = p.smooth_lowpass_s if p.smooth_lowpass_s > 0.0 else p.acc_lowpass_s
-        y2 = centred_average(t, y, out["qgs"], tau_s, (out["flags"] & F_GYRO_BAD) != 0)
+        order = 2 if p.smooth_lowpass_order == 2.0 else 1
+        y2 = centred_average(t, y, out["qgs"], tau_s, (out["flags"] & F_GYRO_BAD) != 0, order)
         # standing still the sample is gravity: no average smears the braking into it. The sample
         # that ended each standing spell in pass 1 is kept raw too, so pass 2 leaves at the same one
         still1 = (out["flags"] & F_STILL) != 0
@@ -301,6 +351,7 @@ class FixedLagSmoother:
         self._prm = (params or FilterParams()).record()
         p = self._prm[0]
         self._tau_s = p.smooth_lowpass_s if p.smooth_lowpass_s > 0.0 else p.acc_lowpass_s
+        self._order = 2 if p.smooth_lowpass_order == 2.0 else 1
         self._prm2 = self._prm.copy()
         self._prm2["acc_corr_s"] = p.acc_corr_s if p.acc_corr_s > 0.0 else self._tau_s
         self._prm2["acc_lowpass_s"] = 1e-9
@@ -352,7 +403,9 @@ class FixedLagSmoother:
         t_all = np.concatenate([tt, t])
         y_all = np.concatenate([ty, y])
         f_all = np.concatenate([tf, flags])
-        y2_all = centred_average(t_all, y_all, np.concatenate([tq, qgs]), self._tau_s, (f_all & F_GYRO_BAD) != 0)
+        y2_all = centred_average(
+            t_all, y_all, np.concatenate([tq, qgs]), self._tau_s, (f_all & F_GYRO_BAD) != 0, self._order
+        )
         still1 = (f_all & F_STILL) != 0
         raw = still1.copy()
         raw[1:] |= still1[:-1]

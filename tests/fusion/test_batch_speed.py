@@ -6,10 +6,10 @@ force, with missing samples and a cut (saturated gyro) in it.
 """
 
 import numpy as np
-from scipy.signal import lfilter
+from scipy.signal import lfilter, lfilter_zi
 
 from fusion.attitude import FilterParams, forward, forward_arrays, forward_frame, new_state
-from fusion.estimation import centred_average
+from fusion.estimation import butterworth2_coefficients, centred_average
 
 FORWARD_OUTPUTS = ("xs", "ps", "ns", "phs", "psi_pred", "ph_pred", "flags", "qgs")
 
@@ -99,3 +99,26 @@ def test_first_pass_frame_and_flags_equal_the_full_forward_pass():
     forward_frame(t, gyro, y, mag, gps, ground, mref, prm, flags, qgs, *new_state())
     assert np.array_equal(flags, full["flags"])
     assert np.array_equal(qgs, full["qgs"])
+
+
+def test_second_order_average_is_a_butterworth_run_forward_then_backward():
+    """order=2 (the batch's default): VQF's second-order Butterworth (fc = sqrt(2) / (2 pi tau)),
+    forward from rest on the first sample, then backward from rest on the last, in the frame."""
+    t, y, q = _tumbling()
+    c = butterworth2_coefficients(3.0, 0.01)
+    b, den = c[:3], np.concatenate([[1.0], c[3:]])
+    assert abs(b.sum() / den.sum() - 1.0) < 1e-9  # unit gain at 0 Hz (the sum of den cancels to 2e-5)
+    n = t.shape[0]
+    ok = np.isfinite(y).all(axis=1)
+    a = _qrot_arrays(q, np.where(ok[:, None], y, 0.0))
+    a = a[np.maximum.accumulate(np.where(ok, np.arange(n), 0))]
+    zi = lfilter_zi(b, den)
+    fwd = np.stack([lfilter(b, den, a[:, i], zi=zi * a[0, i])[0] for i in range(3)], axis=1)
+    back = np.stack([lfilter(b, den, fwd[::-1, i], zi=zi * fwd[-1, i])[0][::-1] for i in range(3)], axis=1)
+    ref = _qrot_arrays(q * np.array([1.0, -1.0, -1.0, -1.0]), back)
+    ref[~ok] = np.nan
+    got = centred_average(t, y, q, 3.0, order=2)
+    assert np.array_equal(np.isnan(ref), np.isnan(got))
+    # 1e-10 g: the biquad's poles sit 0.003 from 1 at 100 Hz, so rounding in the state grows ~100x
+    np.testing.assert_allclose(got, ref, rtol=0, atol=1e-10)
+    assert not np.allclose(got[ok], centred_average(t, y, q, 3.0)[ok], atol=1e-6)

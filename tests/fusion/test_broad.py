@@ -48,3 +48,27 @@ def test_trial_02_gyro_integration_alone_is_much_worse(trial):
     params = FilterParams(acc_gate_g=-1.0, rest_gyro_rps=0.0, use_mag=0.0)
     est = estimate(z["t"], z["gyr"], acc, params=params, smooth_pass=False)
     assert _tilt_rmse(bu, z, est) > 3.0
+
+
+@pytest.mark.parametrize("name", ["21_undisturbed_fast_combined.npz", "28_disturbed_stationary_magnet_A.npz"])
+def test_second_order_average_is_closer_to_the_reference(name):
+    """The batch's second-order Butterworth average (as offline VQF's) against the first-order one
+    it replaced, on the two trials where that one was furthest behind offline VQF (docs/benchmarks/
+    fusion.md, "The batch path's average": 0.955 -> 0.949 and 0.820 -> 0.804 deg). No constant was
+    fitted: both run the default 3 s, chosen held out in every fold."""
+    from dataclasses import replace
+
+    from fusion.attitude import FilterParams
+    from fusion.estimation import estimate
+
+    path = real("broad/" + name)
+    sys.path.insert(0, str(path.parent))
+    import broad_utils
+
+    z = {k: v for k, v in np.load(path).items()}
+    rmse = {}
+    for order in (1.0, 2.0):
+        params = replace(FilterParams(), smooth_lowpass_order=order)
+        est = estimate(z["t"], z["gyr"], z["acc"], z["mag"], params=params, smooth_pass=True)
+        rmse[order] = _tilt_rmse(broad_utils, z, est)
+    assert rmse[2.0] < rmse[1.0] - 0.004, rmse
