@@ -179,6 +179,7 @@ class FilterParams:
     gyro_scale_corr_s: float = 1.0  # a scale error acts coherently over about this long
     acc_corr_s: float = 0.0  # correlation time of the averaged force for R (0: the averaging time)
     smooth_lowpass_s: float = 3.0  # batch: time constant of the zero-phase average (no lag, so longer)
+    smooth_lowpass_order: float = 2.0  # batch: 2 second-order Butterworth (as offline VQF), 1 first-order
     gyro_range_rps: float = math.inf  # a reading at or beyond this is saturated
     acc_noise_density_g: float = 0.00018  # g/sqrt(Hz): white noise, what remains of acc_noise_g standing still
     gps_speed_noise_mps: float = 0.1  # a fix's speed noise (receivers ~0.05); 0: no velocity difference
@@ -619,6 +620,7 @@ def _north_orthogonal(n, r):
 def _heading_update(s, P, mag, mref, dt, p, wk):
     """Heading from the magnetometer: the sample checked against the field's reference, then the
     update of n (eq. (4)'s first column). Returns the step's flags (F_MAG_DISTURBED, F_MAG_USED)."""
+    _declination_change(s, mref[2], wk)
     if not (p.use_mag > 0.0 and mag[0] == mag[0] and mag[1] == mag[1] and mag[2] == mag[2]):
         return 0
     mn, dip, sin_dip = field_norm_dip(mag, s.x[0:3])
@@ -668,6 +670,28 @@ def _field_disturbed(s, mn, dip, mref, dt, p):
 
 
 @jit(inline=True)
+def _declination_change(s, decl_rad, wk):
+    """Take the declination (magnetic to true north, rad) for this step; n follows a change of it.
+
+    A new declination (the live path learns it at the first fix, after heading has run on
+    magnetic north) is a new reference for north, not a measurement: n turns by the change about
+    r at once, as measured_north turns the field, so heading is true from that sample on. Weighed
+    in as a measurement it took minutes (the heading filter's gain is small once it has settled)
+    and left the live heading the declination away from the batch's, which has it from the start.
+    """
+    if decl_rad == s.decl_rad and s.decl_cos != 0.0:
+        return
+    if s.heading_set != 0.0 and s.decl_cos != 0.0:
+        n_prev = wk.n_prev
+        n_prev[0], n_prev[1], n_prev[2] = s.n[0], s.n[1], s.n[2]
+        rotate_about(n_prev, s.x[0:3], decl_rad - s.decl_rad, s.n)
+        orthonormalise(s.n, s.x[0:3])
+    s.decl_rad = decl_rad
+    s.decl_cos = math.cos(decl_rad)
+    s.decl_sin = math.sin(decl_rad)
+
+
+@jit(inline=True)
 def _north_update(s, P, mag, sin_dip, mref, p, wk):
     """The scalar heading update of n toward the measured true north (fusion.heading); True if used.
 
@@ -677,10 +701,6 @@ def _north_update(s, P, mag, sin_dip, mref, p, wk):
     n = s.n
     r = s.x[0:3]
     nm = wk.north_meas
-    if mref[2] != s.decl_rad or s.decl_cos == 0.0:
-        s.decl_rad = mref[2]
-        s.decl_cos = math.cos(mref[2])
-        s.decl_sin = math.sin(mref[2])
     if not measured_north(mag, r, s.decl_cos, s.decl_sin, nm):
         return False
     if s.heading_set == 0.0:
