@@ -10,7 +10,12 @@ running. Live records are checked against the board's record counter
 GapEvent with the number of records missing, a counter that starts again as a restart.
 
 Events go to every subscribed callback (called on the I/O thread: keep them quick) and to
-the thread-safe `events` queue (bounded; overflow is counted, never blocks the reader).
+the thread-safe `events` queue (bounded; overflow is counted, never blocks the reader). A
+callback subscribed with `batches=True` gets a list: every event decoded from one read of the
+port at once, so a consumer on another thread takes one hand-off per read, not one per record
+(a reader that fell behind reads many records at a time). A command's reply is handed to its
+waiter only after the events decoded before it: whoever waits for the ACK of STOP_STREAM has
+every record the board sent before it already delivered.
 """
 
 from __future__ import annotations
@@ -236,6 +241,7 @@ class BoardLink:
         self.keepalive_s = keepalive_s  # ping a quiet board this often; 0 = never
         self.events: queue.Queue | None = queue.Queue(queue_size) if queue_size > 0 else None
         self._callbacks: list[Callable[[Event], None]] = [on_event] if on_event else []
+        self._batch_callbacks: list[Callable[[list[Event]], None]] = []
         self._stats = LinkStats()
         self._nmea = NmeaParser()
         self._decoder = P.FrameDecoder()
@@ -313,15 +319,17 @@ class BoardLink:
     def wait_connected(self, timeout: float | None = None) -> bool:
         return self._connected.wait(timeout)
 
-    def subscribe(self, callback: Callable[[Event], None]) -> Callable[[], None]:
-        """Add an event callback; returns a function that removes it."""
+    def subscribe(self, callback: Callable, *, batches: bool = False) -> Callable[[], None]:
+        """Add an event callback; returns a function that removes it. With batches=True the
+        callback gets a list of events (those of one read, in order) instead of one event."""
         with self._lock:
-            self._callbacks.append(callback)
+            callbacks = self._batch_callbacks if batches else self._callbacks
+            callbacks.append(callback)
 
         def unsubscribe() -> None:
             with self._lock:
-                if callback in self._callbacks:
-                    self._callbacks.remove(callback)
+                if callback in callbacks:
+                    callbacks.remove(callback)
 
         return unsubscribe
 
@@ -639,46 +647,63 @@ class BoardLink:
         self._emit(StatusEvent(state, detail, self._identity, time.monotonic()))
 
     def _emit(self, event: Event) -> None:
+        self._deliver([event])
+
+    def _deliver(self, events: list[Event]) -> None:
+        """Events in order to every callback (batch callbacks: the list at once) and the queue."""
+        if not events:
+            return
+        for cb in list(self._batch_callbacks):
+            self._call(cb, list(events))
         for cb in list(self._callbacks):
-            try:
-                cb(event)
-            except Exception:  # a subscriber's bug must not stop the reader
-                log.exception("BoardLink event callback failed")
-                with self._lock:
-                    self._stats.callback_errors += 1
+            for event in events:
+                self._call(cb, event)
         if self.events is not None:
-            try:
-                self.events.put_nowait(event)
-            except queue.Full:
-                with self._lock:
-                    self._stats.events_dropped += 1
+            for event in events:
+                try:
+                    self.events.put_nowait(event)
+                except queue.Full:
+                    with self._lock:
+                        self._stats.events_dropped += 1
+
+    def _call(self, cb: Callable, arg: object) -> None:
+        try:
+            cb(arg)
+        except Exception:  # a subscriber's bug must not stop the reader
+            log.exception("BoardLink event callback failed")
+            with self._lock:
+                self._stats.callback_errors += 1
 
     def _process(self, data: bytes, flush: bool = False) -> None:
+        """Decode one read; its events go out together once the read is decoded (or before a
+        reply, so a command's waiter never runs ahead of the events sent before its reply)."""
         with self._lock:
             units = self._decoder.flush() if flush else self._decoder.feed(data)
         now = time.monotonic()
+        out: list[Event] = []
         for unit in units:
             if isinstance(unit, P.NmeaLine):
                 with self._lock:
                     sentence = self._nmea.parse(unit)
-                self._emit(NmeaEvent(sentence, now))
+                out.append(NmeaEvent(sentence, now))
                 continue
             try:
-                self._dispatch(unit, now)
+                self._dispatch(unit, now, out)
             except P.ProtocolError as exc:
                 log.warning("bad payload from %s: %s", self.port, exc)
                 with self._lock:
                     self._stats.bad_payloads += 1
+        self._deliver(out)
 
-    def _dispatch(self, frame: P.Frame, now: float) -> None:
+    def _dispatch(self, frame: P.Frame, now: float, out: list[Event]) -> None:
         t = frame.type
         if t == _SENSOR:
-            self._on_sensor(P.unpack_sensor(frame.payload), int.from_bytes(frame.payload[:4], "little"), now)
+            self._on_sensor(P.unpack_sensor(frame.payload), int.from_bytes(frame.payload[:4], "little"), now, out)
         elif t == _GPS:
             rec = P.unpack_gps(frame.payload)
             with self._lock:
                 self._stats.gps_rx += 1
-            self._emit(GpsEvent(rec, now))
+            out.append(GpsEvent(rec, now))
         elif t in _REPLIES:
             with self._lock:
                 pending = self._pending.get(frame.seq)
@@ -690,12 +715,14 @@ class BoardLink:
                 with self._lock:
                     self._stats.stale_replies += 1
                 return
+            self._deliver(out)  # what came before the reply reaches the subscribers before its waiter wakes
+            out.clear()
             pending.frames.put(frame)
         else:
             with self._lock:
                 self._stats.unknown_frames += 1
 
-    def _on_sensor(self, rec: np.void, tick: int, now: float) -> None:
+    def _on_sensor(self, rec: np.void, tick: int, now: float, out: list[Event]) -> None:
         with self._lock:
             decision = self._ledger.accept(tick)
             if decision.verdict is Verdict.RESTART:
@@ -703,5 +730,5 @@ class BoardLink:
         if not decision.keep:
             return
         if decision.gap is not None:
-            self._emit(GapEvent.of(decision.gap, now))
-        self._emit(SensorEvent(rec, now))
+            out.append(GapEvent.of(decision.gap, now))
+        out.append(SensorEvent(rec, now))

@@ -1,8 +1,9 @@
 """One live session per connected board: link -> ledger -> fusion -> browsers and store.
 
-The serial link (ingest.serial_link.BoardLink) reads in its own thread and hands us
-events; this session's worker thread turns each sensor record into a fused row, pushes
-it to the hub at once (latency) and queues it for the recorder (durability). Status
+The serial link (ingest.serial_link.BoardLink) reads in its own thread and hands us the
+events of each read as one list; this session's worker thread turns the sensor records into
+fused rows, pushes them to the hub at once (latency) and queues them for the recorder
+(durability). Status
 changes (unplugged, back, CRC errors, GPS fix) are pushed as they happen and at least
 once a second while streaming.
 """
@@ -189,7 +190,7 @@ class LiveSession:
 
     def open(self) -> None:
         """Open the port and read the board's identity; raises LiveError if it cannot."""
-        self._unsubscribe = self.link.subscribe(self._events.put)
+        self._unsubscribe = self.link.subscribe(self._events.put, batches=True)  # one queue item per read
         try:
             self.link.open()
             ident = self.link.identity()
@@ -294,17 +295,12 @@ class LiveSession:
             except queue.Empty:
                 self.push_status()
                 continue
-            batch = [ev]
             # whatever else is waiting, and what comes within BATCH_WINDOW_S, is fused as one batch and
-            # goes out in one message: a batch's records cost a fraction of one record fused alone
-            until = time.monotonic() + BATCH_WINDOW_S
-            while len(batch) < MAX_BATCH:
-                try:
-                    wait = until - time.monotonic()
-                    batch.append(self._events.get(timeout=wait) if wait > 0 else self._events.get_nowait())
-                except queue.Empty:
-                    break
-            for ev in batch:
+            # goes out in one message: a batch's records cost a fraction of one record fused alone. The
+            # worker sleeps through the window rather than waking for each read that arrives in it.
+            if isinstance(ev, list) and self._events.empty():  # a worker behind does not wait
+                self._closing.wait(BATCH_WINDOW_S)
+            for ev in self._drain(ev):
                 if ev is None:
                     self._fuse_waiting()
                     self._flush_rows()
@@ -318,6 +314,23 @@ class LiveSession:
             self._fuse_waiting()
             self._flush_rows()
             self.push_status()
+
+    def _drain(self, first: Any) -> list:
+        """The events of this pass, in arrival order: the reads' lists flattened (a marker is an
+        item of its own), until MAX_BATCH events or the queue is empty."""
+        events: list = []
+        item = first
+        while True:
+            if isinstance(item, list):
+                events.extend(item)
+            else:
+                events.append(item)
+            if len(events) >= MAX_BATCH:
+                return events
+            try:
+                item = self._events.get_nowait()
+            except queue.Empty:
+                return events
 
     def _fuse_waiting(self) -> None:
         """The records of this pass so far, fused as one batch (numpy over the batch)."""

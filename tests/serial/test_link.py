@@ -386,3 +386,51 @@ def test_replugs_with_a_slow_handshake_are_not_taken_for_restarts(pty_board):
         assert ticks == sorted(set(ticks)), "one run: the counter only goes forward"
     finally:
         link.close()
+
+
+def _sensor_frames(ticks) -> bytes:
+    from ingest.records import SENSOR_DTYPE
+
+    rec = np.zeros(len(ticks), SENSOR_DTYPE)
+    rec["tick"] = ticks
+    return b"".join(P.encode_frame(P.MsgType.SENSOR, i & 0xFF, rec[i].tobytes()) for i in range(len(ticks)))
+
+
+def test_a_read_reaches_a_batch_subscriber_as_one_list_in_order():
+    """One hand-off per read for a consumer on another thread (the live session), not one per
+    record; a per-event subscriber still gets the same events one by one, in the same order."""
+    link = BoardLink("loop://", queue_size=0)
+    lists, singles = [], []
+    link.subscribe(lists.append, batches=True)
+    link.subscribe(singles.append)
+    link._process(_sensor_frames(range(5)))
+    link._process(_sensor_frames(range(5, 8)))
+    link._process(b"")  # a read that completes no frame hands over nothing
+    assert [[int(e.record["tick"]) for e in batch] for batch in lists] == [[0, 1, 2, 3, 4], [5, 6, 7]]
+    assert [e for batch in lists for e in batch] == singles
+
+
+def test_a_reply_reaches_its_waiter_after_the_records_read_before_it():
+    """The ACK of STOP_STREAM comes after the board's last record, often in the same read: the
+    records before it are handed over before the command's caller wakes (the session then queues
+    its end-of-stream marker behind them), the records after it afterwards."""
+    from ingest.serial_link import _Pending
+
+    link = BoardLink("loop://", queue_size=0)
+    order: list = []
+
+    class Frames(queue.Queue):
+        def put(self, item, *a, **k):
+            order.append(("reply", item.type))
+            super().put(item, *a, **k)
+
+    pending = _Pending(9, int(P.MsgType.STOP_STREAM), collect=False)
+    pending.frames = Frames()
+    link._pending[9] = pending
+    link.subscribe(lambda batch: order.append(("events", [int(e.record["tick"]) for e in batch])), batches=True)
+    link._process(
+        _sensor_frames([1, 2, 3])
+        + P.encode_frame(P.MsgType.ACK, 9, P.pack_ack(int(P.MsgType.STOP_STREAM)))
+        + _sensor_frames([4])
+    )
+    assert order == [("events", [1, 2, 3]), ("reply", P.MsgType.ACK), ("events", [4])]
