@@ -197,10 +197,17 @@ class LiveFuser:
     def push_many(self, t_s, records: np.ndarray, gps: list) -> list[dict]:
         """The fused rows of consecutive records (SENSOR_DTYPE) at their stream times `t_s`;
         gps[k]: the GPS record that goes with record k, or None."""
+        out = self.push_columns(t_s, records, gps)
+        names = list(out)
+        return [dict(zip(names, values)) for values in zip(*(out[k].tolist() for k in names))]
+
+    def push_columns(self, t_s, records: np.ndarray, gps: list) -> dict[str, np.ndarray]:
+        """push_many's rows as columns: every FUSED_COLUMNS key (float64) and `at_fix` (bool),
+        one entry per record; what the live worker sends and stores without a dict per row."""
         t = np.asarray(t_s, dtype=np.float64).reshape(-1)
         n = t.shape[0]
         if n == 0:
-            return []
+            return {}
         if not t[0] > self._t_prev or (n > 1 and not np.all(np.diff(t) > 0)):
             bad = float(t[0]) if not t[0] > self._t_prev else float(t[1:][~(np.diff(t) > 0)][0])
             raise ValueError(f"live record at {bad} s is not after the previous one")
@@ -218,15 +225,10 @@ class LiveFuser:
         for name in ("pressure_pa", "diff_pressure_pa", "temp_c"):
             if getattr(samples, name) is not None:
                 out[name] = getattr(samples, name)
-        names = list(out)
-        at_fix = (np.isfinite(samples.lat_deg) & np.isfinite(samples.lon_deg)).tolist()
-        rows = [
-            dict(zip(names, values)) for values in zip(*(np.asarray(out[k], dtype=np.float64).tolist() for k in names))
-        ]
-        for row, fix in zip(rows, at_fix):
-            row["at_fix"] = fix  # not a fused column: tells the page which points are fixes
+        out = {k: np.asarray(v, dtype=np.float64) for k, v in out.items()}
+        out["at_fix"] = np.isfinite(samples.lat_deg) & np.isfinite(samples.lon_deg)  # tells the page which are fixes
         self.n += n
-        return rows
+        return out
 
     def _samples(self, t: np.ndarray, records: np.ndarray, gps: list) -> Samples:
         """The records in SI units, as `fusion.conversion.samples_from_segment` converts a dump
@@ -279,10 +281,10 @@ class LiveFuser:
     def clock_decided(self) -> bool:
         return self.clock_source is not None
 
-    def restamp(self, t_s: float) -> float:
-        """utc_ms of the record at t_s on the run's clock as decided now (for rows made before
-        the decision)."""
-        return float(self._utc(t_s))
+    def restamp(self, t_s: np.ndarray) -> np.ndarray:
+        """utc_ms of the records at t_s (an array) on the run's clock as decided now (for rows
+        made before the decision)."""
+        return np.asarray(self._utc(np.asarray(t_s, dtype=np.float64)), dtype=np.float64)
 
     def clock(self) -> dict:
         """Which clock the run's utc_ms is on, for its recording's report."""

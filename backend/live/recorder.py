@@ -89,7 +89,7 @@ class LiveRecorder:
         self._open_damage: dict | None = None  # to store while the recording is open
         close_stale(app, actor, int(board_serial), keep=self.recording_id)
         self._q: queue.Queue = queue.Queue()
-        self._pending: list[dict] = []
+        self._pending: list[tuple[int, dict]] = []  # batches not written yet: (rows, columns)
         self._oldest = 0.0
         self.rows_written = 0
         self.error: str | None = None
@@ -97,12 +97,21 @@ class LiveRecorder:
         self._thread.start()
 
     def add(self, row: dict) -> None:
-        self._q.put(("rows", [row]))
+        self.add_many([row])
 
     def add_many(self, rows: list[dict]) -> None:
-        """A batch of rows in one queue item (the live worker fuses its records a batch at a time)."""
+        """A batch of rows in one queue item."""
         if rows:
-            self._q.put(("rows", list(rows)))
+            self.add_columns(
+                {name: np.array([r.get(name, np.nan) for r in rows], dtype=np.float64) for name in rows[0]}
+            )
+
+    def add_columns(self, columns: dict[str, np.ndarray]) -> None:
+        """A batch of rows as columns (name -> one value per row; a stored column left out is
+        NaN) in one queue item: the live worker fuses and stores its records a batch at a time."""
+        n = len(next(iter(columns.values()))) if columns else 0
+        if n:
+            self._q.put(("rows", (n, columns)))
 
     def gap(self, gap: dict, damage: dict | None = None) -> None:
         """A gap in the records; `damage`: the session's damage report so far (with this gap),
@@ -125,20 +134,26 @@ class LiveRecorder:
     def _write_pending(self) -> None:
         if not self._pending:
             return
-        rows, self._pending = self._pending, []
+        batches, self._pending = self._pending, []
+        n_rows = sum(n for n, _ in batches)
         columns = {
-            name: np.array([r.get(name, np.nan) for r in rows], dtype=np.float64)
+            name: np.concatenate(
+                [np.asarray(c[name], dtype=np.float64) if name in c else np.full(n, np.nan) for n, c in batches]
+            )
             for name in live_recordings.STORED_COLUMNS
         }
         try:
             with _WRITE_LOCK:
                 live_recordings.append_live_samples(self.app, self.actor, self.recording_id, columns)
-            self.rows_written += len(rows)
+            self.rows_written += n_rows
         except Exception as exc:  # keep the rows: retried with the next chunk
-            log.exception("live recording %s: could not append %d rows", self.recording_id, len(rows))
+            log.exception("live recording %s: could not append %d rows", self.recording_id, n_rows)
             self.error = str(exc)
-            self._pending = rows + self._pending
+            self._pending = batches + self._pending
             self._oldest = time.monotonic()  # next try in CHUNK_MAX_AGE_S, not in a busy loop
+
+    def _pending_rows(self) -> int:
+        return sum(n for n, _ in self._pending)
 
     def _write_damage(self) -> None:
         if self._open_damage is None:
@@ -167,8 +182,8 @@ class LiveRecorder:
             if kind == "rows":
                 if not self._pending:
                     self._oldest = time.monotonic()
-                self._pending.extend(payload)
-                if len(self._pending) >= CHUNK_ROWS:
+                self._pending.append(payload)
+                if self._pending_rows() >= CHUNK_ROWS:
                     self._write_pending()
             elif kind == "gap":
                 gap, damage = payload
@@ -191,7 +206,7 @@ class LiveRecorder:
                 if self._pending:  # the database refused twice: one last try, then say so
                     self._write_pending()
                 if self._pending:
-                    damage = {**damage, "rows_not_stored": len(self._pending), "store_error": self.error}
+                    damage = {**damage, "rows_not_stored": self._pending_rows(), "store_error": self.error}
                 try:
                     with _WRITE_LOCK:
                         live_recordings.finish_live_recording(self.app, self.actor, self.recording_id, damage)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import collections
 import logging
 import time
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -43,11 +43,6 @@ WIRE_FIELDS = (
 )
 
 
-def _num(v: Any) -> float | None:
-    f = float(v)
-    return f if f == f and abs(f) != float("inf") else None
-
-
 class LiveStream:
     def __init__(self, session: LiveSession, rate_hz: float):
         self.session = session
@@ -58,7 +53,7 @@ class LiveStream:
         self.recorder = None
         self.recording_id: int | None = None
         self._gps: collections.deque = collections.deque()
-        self._held: list[dict] = []  # rows made before the run's clock was decided, not stored yet
+        self._held: list[dict] = []  # batches (columns) made before the run's clock was decided, not stored yet
         self._pending: list[tuple] = []  # records past the ledger, waiting to be fused as one batch
         self.started_wall_ms = time.time() * 1000.0
         self.crc_errors_at_start = int(session.link_stats().get("crc_errors", 0) or 0)
@@ -109,26 +104,18 @@ class LiveStream:
         t_s = self.ledger.offset(tick) / self.rate_hz
         self._pending.append((tick, t_s, rec, self._gps_for(tick), rx_ms, gap_before))
 
-    def flush(self) -> list[dict]:
-        """Fuse the records waiting (numpy over the batch), then send, show and store their rows."""
+    def flush(self) -> int:
+        """Fuse the records waiting (numpy over the batch), then send, show and store their rows;
+        the number of rows. The rows stay columns (numpy) up to the wire: one dict per row is
+        made only for the browsers' message, none for the store."""
         if not self._pending:
-            return []
+            return 0
         pending, self._pending = self._pending, []
         records = np.array([p[2] for p in pending], dtype=pending[0][2].dtype)
         decided = self.fuser.clock_decided
-        rows = self.fuser.push_many([p[1] for p in pending], records, [p[3] for p in pending])
-        wires = []
-        for (tick, _t, rec, _gps, rx_ms, gap_before), row in zip(pending, rows):
-            row["record_flags"] = int(rec["flags"])  # stored as a dump's records' are (the detectors read them)
-            wire = {k: _num(row[k]) if k in row else None for k in WIRE_FIELDS}
-            wire["tick"] = tick
-            if row.get("at_fix"):
-                wire["fix"] = True
-            if rx_ms is not None:
-                wire["rx_ms"] = round(rx_ms, 1)
-            if gap_before:
-                wire["gap_before"] = True
-            wires.append(wire)
+        cols = self.fuser.push_columns([p[1] for p in pending], records, [p[3] for p in pending])
+        cols["record_flags"] = records["flags"].astype(np.float64)  # stored as a dump's records' are
+        wires = self._wire_rows(cols, pending)
         self.session.publish_rows(wires)
         recent = self.session.recent
         recent.extend(wires)
@@ -137,22 +124,43 @@ class LiveStream:
         if self.viewer is not None:
             for wire in wires:
                 self.viewer.push(wire)
-        self._store(rows, restamp=not decided)
-        return rows
+        self._store(cols, restamp=not decided)
+        return len(pending)
 
-    def _store(self, rows: list[dict], restamp: bool) -> None:
+    @staticmethod
+    def _wire_rows(cols: dict[str, np.ndarray], pending: list[tuple]) -> list[dict]:
+        """The browsers' rows of a batch: WIRE_FIELDS (NaN and infinities as None), the tick, and
+        fix / rx_ms / gap_before where they apply (absent otherwise, as the page expects)."""
+        columns = []
+        for k in WIRE_FIELDS:
+            v = cols[k]
+            finite = np.isfinite(v)
+            columns.append(v.tolist() if finite.all() else np.where(finite, v, None).tolist())
+        wires = [dict(zip(WIRE_FIELDS, values)) for values in zip(*columns)]
+        for wire, (tick, _t, _rec, _gps, rx_ms, gap_before), fix in zip(wires, pending, cols["at_fix"].tolist()):
+            wire["tick"] = tick
+            if fix:
+                wire["fix"] = True
+            if rx_ms is not None:
+                wire["rx_ms"] = round(rx_ms, 1)
+            if gap_before:
+                wire["gap_before"] = True
+        return wires
+
+    def _store(self, cols: dict[str, np.ndarray], restamp: bool) -> None:
         """To the recorder, once the run's clock is decided: rows made before are re-stamped on
         it, so the stored utc_ms is one clock that never runs backwards. restamp: the clock was
         undecided when this batch began (its rows before the deciding fix are on the host's)."""
         if not self.fuser.clock_decided:
-            self._held.extend(rows)
+            self._held.append(cols)
             return
         if restamp:
-            rows = self._held + rows
+            for held in [*self._held, cols]:
+                held["utc_ms"] = self.fuser.restamp(held["t_s"])
+                self.recorder.add_columns(held)
             self._held = []
-            for r in rows:
-                r["utc_ms"] = self.fuser.restamp(r["t_s"])
-        self.recorder.add_many(rows)
+            return
+        self.recorder.add_columns(cols)
 
     def _gap_dict(self, gap: CounterGap) -> dict:
         """A gap as the damage report stores it; at_t_s: session time of the first record after it."""
@@ -169,7 +177,8 @@ class LiveStream:
             self.session.altitude_ref_pa = self.fuser.p_ref_pa
         if self.recorder is None:
             return
-        self.recorder.add_many(self._held)  # a run shorter than the wait for a fix: the host's clock it had
+        for held in self._held:  # a run shorter than the wait for a fix: the host's clock it had
+            self.recorder.add_columns(held)
         self._held = []
         self.recorder.finish(self.damage())
 

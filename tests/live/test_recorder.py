@@ -85,3 +85,23 @@ def test_an_interrupted_recording_across_the_counter_wrap_ends_at_a_wrapped_tick
     damage = interrupted_damage(rec)
     assert (damage["first_tick"], damage["last_tick"]) == (start, 19)
     assert damage["records_salvaged"] == 30 and damage["interrupted"] is True
+
+
+def test_rows_given_as_dicts_and_as_columns_are_stored_in_order_unknown_as_nan(app):
+    """The live worker hands over a batch as numpy columns (no dict per row); a stored column
+    it leaves out is NaN, as a row dict without the key is."""
+    import numpy as np
+
+    application, reader = app
+    rec = LiveRecorder(application, ACTOR, board_serial=SERIAL, rate_hz=10.0, start_tick=0, start_utc_ms=None)
+    rec.add({"t_s": 0.0, "roll_deg": 1.0})
+    rec.add_columns({"t_s": np.array([0.1, 0.2, 0.3]), "roll_deg": np.array([2.0, 3.0, 4.0])})
+    rec.add_columns({"t_s": np.array([0.4]), "pitch_deg": np.array([5.0])})
+    rec.add_many([{"t_s": 0.5, "roll_deg": 6.0}])
+    rec.add_columns({})  # an empty batch is no rows
+    rec.finish({"source": "live", "gaps": []})
+    series = reader.read_series(rec.recording_id, ["roll_deg", "pitch_deg"])
+    assert np.allclose(series["t_s"], [0.0, 0.1, 0.2, 0.3, 0.4, 0.5])
+    assert np.array_equal(series["roll_deg"], [1.0, 2.0, 3.0, 4.0, np.nan, 6.0], equal_nan=True)
+    assert np.array_equal(series["pitch_deg"], [np.nan] * 4 + [5.0, np.nan], equal_nan=True)
+    assert rec.rows_written == 6
