@@ -10,7 +10,7 @@ null stands for an unknown value (NaN).
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, ClassVar, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -20,9 +20,15 @@ class Message(BaseModel):
     not in the model is an error when the message is built, not a surprise in the browser."""
 
     model_config = ConfigDict(extra="forbid")
+    _has_type: ClassVar[bool] = False  # decided once per class, not per message (a row is one too)
+
+    @classmethod
+    def __pydantic_init_subclass__(cls, **kwargs) -> None:
+        super().__pydantic_init_subclass__(**kwargs)
+        cls._has_type = "type" in cls.model_fields
 
     def model_post_init(self, __context) -> None:
-        if "type" in type(self).model_fields:
+        if self._has_type:
             self.model_fields_set.add("type")
 
     def to_json(self) -> str:
