@@ -19,6 +19,7 @@ DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 8000
 DEFAULT_MAX_UPLOAD_BYTES = 64 * 1024 * 1024
 DEFAULT_LEASE_S = 30.0
+DEFAULT_FLASH_RECONNECT_S = 60.0  # a flash download waits this long for its unplugged board
 DEFAULT_UPLOAD_IDLE_S = 30.0
 DEFAULT_REJECTED_MAX_BYTES = 256 * 1024 * 1024
 DEFAULT_REJECTED_MAX_AGE_DAYS = 30.0
@@ -53,6 +54,7 @@ class Settings:
     secure_cookies: bool = False  # always mark the session cookie Secure (behind a TLS proxy); HTTPS requests always do
     frontend_dir: Path = field(default=_REPO_FRONTEND)
     calibration_interval_days: float = 365.0  # a board's calibration is due this long after it was installed
+    flash_reconnect_s: float = DEFAULT_FLASH_RECONNECT_S  # then the download stops, keeping what it read (resumable)
 
     @property
     def db_path(self) -> Path:
@@ -172,4 +174,5 @@ def load_settings(data_dir: str | os.PathLike | None = None, **overrides) -> Set
         secure_cookies=pick("secure_cookies", "MREC_SECURE_COOKIES", _flag, False),
         frontend_dir=Path(pick("frontend_dir", "MREC_FRONTEND_DIR", str, str(_REPO_FRONTEND))),
         calibration_interval_days=pick("calibration_interval_days", "MREC_CALIBRATION_INTERVAL_DAYS", float, 365.0),
+        flash_reconnect_s=pick("flash_reconnect_s", "MREC_FLASH_RECONNECT_S", float, DEFAULT_FLASH_RECONNECT_S),
     )

@@ -37,5 +37,5 @@ def download_board_flash(
 
     app.permissions.require(actor, "board.download_flash", Resource("board", board_serial))
     app.permissions.require(actor, "dump.upload", Resource("dump"))
-    image = download_flash(link, progress, state=resume)
+    image = download_flash(link, progress, state=resume, reconnect_timeout_s=app.settings.flash_reconnect_s)
     return accept_bytes(app, actor, image, filename=flash_file_name(board_serial), source="serial")

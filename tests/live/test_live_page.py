@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import re
+from dataclasses import replace
 from pathlib import Path
 from urllib.parse import urlparse
 
@@ -171,6 +172,9 @@ def _eta_s(text: str) -> float | None:
     return h * 3600 + mins * 60 + s
 
 
+FLASH_RECONNECT_S = 15.0
+
+
 def test_flash_download_through_a_failed_wait_and_a_resume_in_words(page, server, client, simulated_board, tmp_path):
     from simulator.pty_board import PtyBoard
 
@@ -185,6 +189,9 @@ def test_flash_download_through_a_failed_wait_and_a_resume_in_words(page, server
                 f"never happened: {what}; the flash line said {page.evaluate('window.__flashTexts')[-5:]}"
             ) from exc
 
+    # the download waits this long for the unplugged board, then gives up (60 s by default:
+    # what is checked is that it waits, fails in words and keeps its pages, not how long)
+    server.application.settings = replace(server.application.settings, flash_reconnect_s=FLASH_RECONNECT_S)
     try:
         page.goto(f"{server.url}/#/live")
         # a port typed by hand that the administrator has not configured is refused in words ...
@@ -205,7 +212,7 @@ def test_flash_download_through_a_failed_wait_and_a_resume_in_words(page, server
         wait_text(
             "() => document.querySelector('#st-state').textContent.startsWith('unplugged')", "the unplugged state"
         )
-        # the download waits a minute for the board, then gives up and keeps what it read
+        # the download waits FLASH_RECONNECT_S for the board, then gives up and keeps what it read
         wait_text(
             "() => document.querySelector('#flash-text').textContent.startsWith('download failed')", "the failure"
         )
