@@ -4,6 +4,7 @@ this process, and real `mrec worker` processes."""
 from __future__ import annotations
 
 import os
+import pickle
 import shutil
 import signal
 import socket
@@ -11,6 +12,7 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -166,3 +168,28 @@ class FusedDataDir:
         it open: the server and worker that made it have stopped)."""
         shutil.copytree(self.path, dest, dirs_exist_ok=True)
         return dest
+
+
+def fused_once_per_run(tmp_path_factory, name: str, build: Callable[[Path], FusedDataDir]) -> FusedDataDir:
+    """`build(data_dir)` once per test run, for a session fixture. Alone, pytest builds it in the
+    session's temp dir. Under pytest-xdist (`make test` runs `-n 3`) every worker would build its
+    own (a worker process fusing the same dump three times over on two cores); here the first
+    worker to ask builds it under a file lock in the run's temp dir, which the workers share, and
+    the others wait for it and read the same one (`FusedDataDir` pickled beside it). Nothing
+    writes to it after: every user copies it (`copy_to`). A build that fails leaves no pickle, so
+    the next worker tries again and reports its own failure."""
+    if os.environ.get("PYTEST_XDIST_WORKER") is None:
+        return build(tmp_path_factory.mktemp(name))
+    from filelock import FileLock
+
+    shared = tmp_path_factory.getbasetemp().parent  # pytest-of-USER/pytest-N: the run's, above each worker's
+    made = shared / f"{name}.pickle"
+    with FileLock(shared / f"{name}.lock"):
+        if made.exists():
+            return pickle.loads(made.read_bytes())
+        data_dir = shared / name
+        shutil.rmtree(data_dir, ignore_errors=True)  # what a failed build left
+        data_dir.mkdir()
+        fused = build(data_dir)
+        made.write_bytes(pickle.dumps(fused))
+        return fused

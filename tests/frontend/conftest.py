@@ -8,7 +8,7 @@ from pathlib import Path
 from urllib.parse import urlsplit
 
 import pytest
-from server_testkit import WorkerProcess
+from server_testkit import WorkerProcess, fused_once_per_run
 
 from backend.settings import load_settings
 
@@ -31,23 +31,31 @@ def worker(data_dir):
 @pytest.fixture(scope="session")
 def storage_box_fused(tmp_path_factory):
     """The simulator's storage box (frontend_testkit.storage_box_image) uploaded through the API
-    and fused by a real `mrec worker`, once a session (server_testkit.FusedDataDir). A module's
-    `site` runs its own server on a copy (`frontend_testkit.fused_site`), so the tests that write
-    (an upload, a review, a board's settings) change only their module's copy."""
+    and fused by a real `mrec worker`, once a run (server_testkit.fused_once_per_run: one build
+    for all xdist workers). A module's `site` runs its own server on a copy
+    (`frontend_testkit.fused_site`), so the tests that write (an upload, a review, a board's
+    settings) change only their module's copy."""
     from frontend_testkit import fuse_through_worker, storage_box_image
 
-    return fuse_through_worker(tmp_path_factory.mktemp("storage-box-fused"), storage_box_image(), "storage-box.bin")
+    return fused_once_per_run(
+        tmp_path_factory,
+        "storage-box-fused",
+        lambda data_dir: fuse_through_worker(data_dir, storage_box_image(), "storage-box.bin"),
+    )
 
 
 @pytest.fixture(scope="session")
 def car_dump_fused(dump_image, tmp_path_factory):
     """The car figure-eight (`dump_image`) uploaded through the API and fused by a real
-    `mrec worker`, once a session, for the modules that read its recording (test_viewer_idle,
-    test_hostile_pages, test_board_page, test_firefox: each on its own copy through `fused_site`); the
-    dashboard tests that test the upload itself upload it through the page."""
+    `mrec worker`, once a run (one build for all xdist workers), for the modules that read its
+    recording (test_viewer_idle, test_hostile_pages, test_board_page, test_firefox: each on its
+    own copy through `fused_site`); the dashboard tests that test the upload itself upload it
+    through the page."""
     from frontend_testkit import fuse_through_worker
 
-    return fuse_through_worker(tmp_path_factory.mktemp("car-dump-fused"), dump_image, "board-4242.bin")
+    return fused_once_per_run(
+        tmp_path_factory, "car-dump-fused", lambda data_dir: fuse_through_worker(data_dir, dump_image, "board-4242.bin")
+    )
 
 
 @pytest.fixture(scope="session")
