@@ -10,7 +10,7 @@ chosen from this table, and TOLERANCE is what it shows at that lag.
 The windows get the pitot's zero from a first pass over the chunks, as the CLI does
 (fusion.windowed.learn_dp_zero_in_chunks).
 Run: .venv/bin/python benchmarks/fixed_lag.py [--lags 10 30 60 120] [--only broad|simulator]
-     [--scenarios aircraft aircraft-climbs]
+     [--scenarios aircraft aircraft-climbs] [--seeds 1 2 3] [--scales 0.5 1 2]
 Results: docs/benchmarks/fusion.md ("Fixed-lag smoothing").
 """
 
@@ -30,7 +30,7 @@ from accuracy import SIM_SEED, broad_trials, machine_line
 CHUNK_S = 30.0
 ANGLES = ("roll_deg", "pitch_deg", "heading_deg", "course_deg")
 COLUMNS = ("roll_deg", "pitch_deg", "heading_deg", "alt_m", "airspeed_mps", "east_m", "north_m", "speed_mps")
-SCENARIOS = ("car-figure8", "aircraft", "storage-box", "hilly-road", "aircraft-climbs")
+SCENARIOS = ("car-figure8", "aircraft", "storage-box", "hilly-road", "aircraft-climbs", "mountain-road")
 
 
 def chunks_of(samples, chunk_s: float):
@@ -76,20 +76,24 @@ def compare(name: str, samples, lags, params=None) -> None:
         print(f"| {name} | {len(samples):,} | {lag:g} | {cells} |", flush=True)
 
 
-def simulator_samples(scenarios=SCENARIOS):
+def simulator_samples(scenarios=SCENARIOS, seeds=(SIM_SEED,), scales=(1.0,)):
+    """(name, samples, params) of every segment of each scenario at each seed and duration scale."""
     from fusion.attitude import FilterParams
     from fusion.conversion import samples_from_segment
     from simulator import simulate
 
     for scenario in scenarios:
-        sim = simulate(scenario, seed=SIM_SEED)
-        for seg in sim.segments:
-            if seg.n_records > 0:
-                yield (
-                    f"{scenario} seg {seg.segment_index}",
-                    samples_from_segment(seg, None),
-                    FilterParams.for_board(seg.rate_hz),
-                )
+        for seed in seeds:
+            for scale in scales:
+                sim = simulate(scenario, seed=seed, duration_scale=scale)
+                tag = "" if (seeds, scales) == ((SIM_SEED,), (1.0,)) else f" s{seed} x{scale:g}"
+                for seg in sim.segments:
+                    if seg.n_records > 0:
+                        yield (
+                            f"{scenario}{tag} seg {seg.segment_index}",
+                            samples_from_segment(seg, None),
+                            FilterParams.for_board(seg.rate_hz),
+                        )
 
 
 def main() -> None:
@@ -97,6 +101,8 @@ def main() -> None:
     ap.add_argument("--lags", type=float, nargs="+", default=[10.0, 30.0, 60.0, 120.0])
     ap.add_argument("--only", choices=("broad", "simulator"))
     ap.add_argument("--scenarios", nargs="+", choices=SCENARIOS, default=SCENARIOS, help="the simulator's, by name")
+    ap.add_argument("--seeds", type=int, nargs="+", default=[SIM_SEED], help="the simulator's seeds")
+    ap.add_argument("--scales", type=float, nargs="+", default=[1.0], help="the scenarios' duration scales")
     a = ap.parse_args()
     print(machine_line())
     print(
@@ -106,7 +112,7 @@ def main() -> None:
     print("|---|---:|---:|" + "---:|" * len(COLUMNS))
     t0 = time.perf_counter()
     if a.only in (None, "simulator"):
-        for name, samples, params in simulator_samples(a.scenarios):
+        for name, samples, params in simulator_samples(a.scenarios, tuple(a.seeds), tuple(a.scales)):
             compare(name, samples, a.lags, params)
     if a.only in (None, "broad"):
         from fusion.samples import Samples

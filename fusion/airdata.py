@@ -46,6 +46,7 @@ GAMMA = 1.4
 _EXP = G0 / (R_DRY * LAPSE_K_PER_M)  # 5.25588
 KELVIN = 273.15
 STILL_GPS_SPEED_MPS = 0.5
+GPS_NEAR_S = 2.0  # a fix this close says whether the box moves
 MIN_STILL_S = 5.0
 DP_SIGMA_FLOOR = 3.0  # a corrected dp within this many still-time sigmas reads 0
 
@@ -191,7 +192,7 @@ def learn_dp_zero(
     t = np.asarray(t_s, dtype=np.float64)
     mask = still_mask(t, acc_mps2, gyro_rps) & np.isfinite(dp)
     if gps_speed_mps is not None:
-        mask &= ~_moving_by_gps(t, np.asarray(gps_speed_mps, dtype=np.float64))
+        mask &= ~moving_by_gps(t, np.asarray(gps_speed_mps, dtype=np.float64))
     periods = _calm(still_periods(t, mask, min_duration_s=MIN_STILL_S), dp)
     if not periods:
         return DpZero(np.zeros(0), np.zeros(0), float("nan"), 0)
@@ -267,13 +268,17 @@ def _calm(periods: list, dp: np.ndarray) -> list:
     """
     if len(periods) < 2:
         return periods
-    spread = np.array([_mad_sigma(dp[p.start : p.stop]) for p in periods])
-    keep = spread <= 2.0 * float(spread.min()) + 0.2
+    return calm_of(periods, np.array([_mad_sigma(dp[p.start : p.stop]) for p in periods]))
+
+
+def calm_of(periods: list, spread_pa: np.ndarray) -> list:
+    """The periods whose dp spread (robust sigma) is within twice the quietest's + 0.2 Pa (`_calm`)."""
+    keep = spread_pa <= 2.0 * float(spread_pa.min()) + 0.2
     return [p for p, k in zip(periods, keep) if k]
 
 
-def _moving_by_gps(t: np.ndarray, speed: np.ndarray) -> np.ndarray:
-    """True where the nearest fix (within 2 s) reports moving."""
+def moving_by_gps(t: np.ndarray, speed: np.ndarray) -> np.ndarray:
+    """True where the nearest fix (within GPS_NEAR_S) reports moving."""
     fix = np.flatnonzero(np.isfinite(speed))
     out = np.zeros(t.shape[0], dtype=bool)
     if fix.size == 0:
@@ -283,7 +288,7 @@ def _moving_by_gps(t: np.ndarray, speed: np.ndarray) -> np.ndarray:
     prev = np.clip(j - 1, 0, tf.size - 1)
     nxt = np.clip(j, 0, tf.size - 1)
     nearest = np.where(np.abs(t - tf[prev]) <= np.abs(tf[nxt] - t), prev, nxt)
-    close = np.abs(tf[nearest] - t) <= 2.0
+    close = np.abs(tf[nearest] - t) <= GPS_NEAR_S
     return close & (speed[fix][nearest] >= STILL_GPS_SPEED_MPS)
 
 

@@ -34,8 +34,12 @@ class StillPeriod:
 def _window_len(t_s: np.ndarray, window_s: float) -> int:
     if t_s.shape[0] < 2:
         return 1
-    dt = float(np.median(np.diff(t_s)))
-    return max(3, int(round(window_s / dt)) | 1)  # odd, at least three samples
+    return window_len(float(np.median(np.diff(t_s))), window_s)
+
+
+def window_len(dt_s: float, window_s: float) -> int:
+    """The still test's window in samples at the median sample interval dt_s: odd, at least three."""
+    return max(3, int(round(window_s / dt_s)) | 1)
 
 
 def _moving_std(x: np.ndarray, n: int) -> np.ndarray:
@@ -67,26 +71,42 @@ def still_mask(
     spread) but never drop below a few LSB, so a quiet recording is not split by its noise.
     """
     t_s = np.asarray(t_s, dtype=np.float64)
-    acc = np.asarray(acc_mps2, dtype=np.float64)
-    gyro = np.asarray(gyro_rps, dtype=np.float64)
     n = t_s.shape[0]
     if n == 0:
         return np.zeros(0, dtype=bool)
     w = _window_len(t_s, window_s)
-    finite = np.all(np.isfinite(acc), axis=1) & np.all(np.isfinite(gyro), axis=1)
-    acc_f = np.where(finite[:, None], acc, 0.0)
-    gyro_f = np.where(finite[:, None], gyro, 0.0)
-    acc_spread = _moving_std(acc_f, w)
-    gyro_spread = _moving_std(gyro_f, w)
-    acc_thr = min(ACC_SPREAD_MAX_MPS2, max(ACC_SPREAD_MIN_MPS2, NOISE_FACTOR * float(np.percentile(acc_spread, 10))))
-    gyro_thr = min(GYRO_SPREAD_MAX_RPS, max(GYRO_SPREAD_MIN_RPS, NOISE_FACTOR * float(np.percentile(gyro_spread, 10))))
+    finite, gyro_f, acc_spread, gyro_spread = spreads(acc_mps2, gyro_rps, w)
+    acc_thr, gyro_thr = spread_thresholds(float(np.percentile(acc_spread, 10)), float(np.percentile(gyro_spread, 10)))
     quiet = finite & (acc_spread <= acc_thr) & (gyro_spread <= gyro_thr)
     if gyro_bias_rps is None:
         gyro_bias_rps = np.median(gyro_f[quiet], axis=0) if quiet.any() else np.zeros(3)
+    return quiet & not_rotating(gyro_f, gyro_bias_rps, w)
+
+
+def spreads(acc_mps2: np.ndarray, gyro_rps: np.ndarray, w: int) -> tuple[np.ndarray, ...]:
+    """(finite, gyro with non-finite rows zeroed, the accelerometer's and the gyro's moving spread
+    over w samples): the still test's inputs, for a whole recording or (fusion.dp_zero_pass) a
+    block of it with w // 2 rows either side."""
+    acc = np.asarray(acc_mps2, dtype=np.float64)
+    gyro = np.asarray(gyro_rps, dtype=np.float64)
+    finite = np.all(np.isfinite(acc), axis=1) & np.all(np.isfinite(gyro), axis=1)
+    acc_f = np.where(finite[:, None], acc, 0.0)
+    gyro_f = np.where(finite[:, None], gyro, 0.0)
+    return finite, gyro_f, _moving_std(acc_f, w), _moving_std(gyro_f, w)
+
+
+def spread_thresholds(acc_spread_p10: float, gyro_spread_p10: float) -> tuple[float, float]:
+    """The still test's spread limits from the recording's 10th percentiles of the spreads."""
+    acc_thr = min(ACC_SPREAD_MAX_MPS2, max(ACC_SPREAD_MIN_MPS2, NOISE_FACTOR * acc_spread_p10))
+    gyro_thr = min(GYRO_SPREAD_MAX_RPS, max(GYRO_SPREAD_MIN_RPS, NOISE_FACTOR * gyro_spread_p10))
+    return acc_thr, gyro_thr
+
+
+def not_rotating(gyro_f: np.ndarray, gyro_bias_rps: np.ndarray, w: int) -> np.ndarray:
+    """The bias-removed rate under GYRO_RATE_MAX_RPS over the same window, so the ends of a slow
+    rotation are not "still"."""
     rate = np.linalg.norm(gyro_f - np.asarray(gyro_bias_rps), axis=1)
-    # the rate test over the same window, so the ends of a slow rotation are not "still"
-    rate_max = _moving_max(rate, w)
-    return quiet & (rate_max <= GYRO_RATE_MAX_RPS)
+    return _moving_max(rate, w) <= GYRO_RATE_MAX_RPS
 
 
 def _moving_max(x: np.ndarray, n: int) -> np.ndarray:

@@ -1,5 +1,4 @@
-"""The batch (smoothed) path over a long sample file in overlapping windows, in flat memory (but
-for the pitot's first pass, `learn_dp_zero_in_chunks`).
+"""The batch (smoothed) path over a long sample file in overlapping windows, in flat memory.
 
 `mrec fuse --csv` without `--forward-only` reads the file a chunk at a time (fusion.csv_io) and
 fuses each chunk with `fusion.pipeline.fuse(smooth=True)` over a window around it; only the
@@ -17,7 +16,7 @@ chunk's own rows are kept. Two parts, two reaches:
 - the airspeed's zero is the whole file's: it is learned from every still period of the
   recording (their medians interpolated, the calm test against the quietest period, the noise
   floor over all of them), which no window sees. `learn_dp_zero_in_chunks` learns it in a first
-  pass over the file and `fuse_in_windows(dp_zero=...)` gives it to every window, so the
+  pass over the file (in bounded memory: fusion.dp_zero_pass) and `fuse_in_windows(dp_zero=...)` gives it to every window, so the
   airspeed is the whole file's to rounding.
 
 How far each falls from the whole-file run was measured, not assumed (benchmarks/fixed_lag.py,
@@ -36,6 +35,7 @@ import numpy as np
 
 from fusion import airdata
 from fusion.attitude import FilterParams
+from fusion.dp_zero_pass import learn_dp_zero_streamed
 from fusion.estimation import AttitudeEstimate, FixedLagSmoother
 from fusion.pipeline import _first_fix, fuse, magnetic_reference
 from fusion.samples import Samples, concat_samples, slice_samples
@@ -60,32 +60,10 @@ def learn_dp_zero_in_chunks(chunks: Iterable[Samples]) -> airdata.DpZero | None:
     None when there is nothing to learn: no differential or no static pressure (no airspeed), or
     under three rows (the windows are the file).
 
-    The still test's thresholds are the file's own (percentiles of the moving spread over every
-    row, the gyro bias the median of every quiet row), so the first pass keeps the columns it
-    needs for every row: time, gyro, accelerometer, dp and GPS speed, 72 bytes a row in float64
-    (72 MB a million rows), not the other columns and not the fused result."""
-    parts: dict[str, list[np.ndarray]] = {"t_s": [], "gyro_rps": [], "acc_mps2": [], "diff_pressure_pa": []}
-    speeds: list[np.ndarray] = []
-    has_static = has_dp = False
-    for chunk in chunks:
-        if chunk.diff_pressure_pa is None or chunk.pressure_pa is None:
-            return None
-        has_static = has_static or bool(np.isfinite(chunk.pressure_pa).any())
-        has_dp = has_dp or bool(np.isfinite(chunk.diff_pressure_pa).any())
-        for name, kept in parts.items():
-            kept.append(np.asarray(getattr(chunk, name), dtype=np.float64))
-        if chunk.gps_speed_mps is not None:
-            speeds.append(np.asarray(chunk.gps_speed_mps, dtype=np.float64))
-    columns = {name: np.concatenate(kept) if kept else np.zeros(0) for name, kept in parts.items()}
-    if not (has_static and has_dp) or len(columns["t_s"]) <= 2:
-        return None
-    return airdata.learn_dp_zero(
-        columns["diff_pressure_pa"],
-        t_s=columns["t_s"],
-        gyro_rps=columns["gyro_rps"],
-        acc_mps2=columns["acc_mps2"],
-        gps_speed_mps=np.concatenate(speeds) if speeds else None,
-    )
+    In bounded memory (fusion.dp_zero_pass): the still test's whole-file percentiles and medians
+    are found exactly by passes over the columns it needs, spilled to a temporary file (72 bytes
+    a row on disk), not kept in memory."""
+    return learn_dp_zero_streamed(chunks)
 
 
 def fuse_in_windows(
