@@ -55,15 +55,15 @@ TOLERANCE = {
 }  # heading: where the field is trusted
 
 
-def learn_dp_zero_in_chunks(chunks: Iterable[Samples]) -> airdata.DpZero | None:
+def learn_dp_zero_in_chunks(chunks: Iterable[Samples], **bounds) -> airdata.DpZero | None:
     """The whole file's pitot zero (`airdata.learn_dp_zero`) from a first pass over its chunks, or
     None when there is nothing to learn: no differential or no static pressure (no airspeed), or
     under three rows (the windows are the file).
 
     In bounded memory (fusion.dp_zero_pass): the still test's whole-file percentiles and medians
     are found exactly by passes over the columns it needs, spilled to a temporary file (72 bytes
-    a row on disk), not kept in memory."""
-    return learn_dp_zero_streamed(chunks)
+    a row on disk), not kept in memory. bounds: its block_rows, cap and bins (tests)."""
+    return learn_dp_zero_streamed(chunks, **bounds)
 
 
 def fuse_in_windows(

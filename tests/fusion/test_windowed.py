@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import subprocess
 import sys
+import tracemalloc
 
 import numpy as np
 from attitude_motion import circling_car
@@ -15,7 +16,7 @@ from test_chunked import ROOT, _chunks, _with_gps_and_air, write_level_board_csv
 from fusion import airdata
 from fusion.csv_io import CHUNK_ROWS, read_samples_csv
 from fusion.pipeline import fuse
-from fusion.samples import Samples
+from fusion.samples import Samples, slice_samples
 from fusion.windowed import LAG_S, TOLERANCE, fuse_in_windows, learn_dp_zero_in_chunks
 
 COLUMNS = ("roll_deg", "pitch_deg", "heading_deg", "alt_m", "airspeed_mps", "east_m", "north_m", "speed_mps")
@@ -206,3 +207,45 @@ def test_the_cli_gives_the_whole_files_airspeed_with_a_pitot(tmp_path):
         got = np.array([float(r["airspeed_mps"]) if r["airspeed_mps"] else np.nan for r in csv.DictReader(f)])
     assert np.array_equal(np.isfinite(got), np.isfinite(whole))
     np.testing.assert_allclose(got, whole, rtol=1e-8, atol=TOLERANCE["airspeed_mps"])  # rtol: the CSV's digits
+
+
+def test_the_first_pass_is_the_whole_files_zero_bit_for_bit():
+    """learn_dp_zero_in_chunks equals airdata.learn_dp_zero over the whole arrays (centres, medians,
+    noise, bit for bit), also with blocks and kept values far smaller than the file and than its
+    stops (20 s at 100 Hz: 2,000 rows, each period's median found by histogram passes)."""
+    for board, chunk_rows in (
+        (_pitot_board(), 250),
+        (_pitot_board(rate_hz=100.0, every_s=400.0, duration_s=1230.0), 4_000),
+    ):
+        whole = airdata.learn_dp_zero(
+            board.diff_pressure_pa, t_s=board.t_s, gyro_rps=board.gyro_rps, acc_mps2=board.acc_mps2,
+            gps_speed_mps=board.gps_speed_mps,
+        )  # fmt: skip
+        assert whole.still_periods >= 3
+        for bounds in ({}, {"block_rows": 1_000, "cap": 300, "bins": 64}):
+            got = learn_dp_zero_in_chunks(_chunks(board, chunk_rows), **bounds)
+            np.testing.assert_array_equal(got.centres_s, whole.centres_s)
+            np.testing.assert_array_equal(got.medians_pa, whole.medians_pa)
+            assert got.noise_pa == whole.noise_pa and got.still_periods == whole.still_periods
+
+
+def test_the_first_pass_holds_no_more_for_a_longer_file():
+    """The first pass's memory does not grow with the file: the Python heap's peak (tracemalloc
+    counts numpy's arrays) while learning the zero of 80,000 rows is that of 20,000 rows (it was
+    72 bytes a row kept, and the still test's arrays of the file's length on top: 4.5 and 18 MB).
+    Sizes only, no timing."""
+    board = _pitot_board(rate_hz=10.0, duration_s=8_000.0)
+
+    def peak_bytes(rows: int) -> int:
+        part = slice_samples(board, 0, rows)
+        tracemalloc.start()
+        try:
+            zero = learn_dp_zero_in_chunks(_chunks(part, 250), block_rows=2_000, cap=500)
+            assert zero.still_periods > rows / 1_000  # a stop each minute, the windy one left out
+            return tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
+
+    short, long = peak_bytes(20_000), peak_bytes(80_000)
+    assert long < 1.5 * short, (short, long)
+    assert long < 80_000 * 72, long  # less than the columns the old first pass kept, alone
