@@ -61,14 +61,14 @@ def differences(whole: dict, windowed: dict) -> dict[str, float]:
     return out
 
 
-def compare(name: str, samples, lags, params=None) -> None:
+def compare(name: str, samples, lags, params=None, chunk_s: float = CHUNK_S) -> None:
     from fusion.pipeline import fuse
     from fusion.windowed import fuse_in_windows, learn_dp_zero_in_chunks
 
     whole = fuse(samples, smooth=True, params=params)
-    dp_zero = learn_dp_zero_in_chunks(chunks_of(samples, CHUNK_S))  # the CLI's first pass (None without a pitot)
+    dp_zero = learn_dp_zero_in_chunks(chunks_of(samples, chunk_s))  # the CLI's first pass (None without a pitot)
     for lag in lags:
-        chunks = chunks_of(samples, CHUNK_S)
+        chunks = chunks_of(samples, chunk_s)
         parts = list(fuse_in_windows(chunks, lag_s=lag, lead_s=lag, params=params, dp_zero=dp_zero))
         windowed = {c: np.concatenate([p[c] for p in parts]) for c in COLUMNS}
         d = differences(whole, windowed)
@@ -101,25 +101,29 @@ def main() -> None:
     ap.add_argument("--lags", type=float, nargs="+", default=[10.0, 30.0, 60.0, 120.0])
     ap.add_argument("--only", choices=("broad", "simulator"))
     ap.add_argument("--scenarios", nargs="+", choices=SCENARIOS, default=SCENARIOS, help="the simulator's, by name")
+    ap.add_argument("--chunk-s", type=float, default=CHUNK_S, help="the chunks' length, s")
     ap.add_argument("--seeds", type=int, nargs="+", default=[SIM_SEED], help="the simulator's seeds")
     ap.add_argument("--scales", type=float, nargs="+", default=[1.0], help="the scenarios' duration scales")
     a = ap.parse_args()
     print(machine_line())
     print(
-        f"# chunks of {CHUNK_S:g} s; lead = lag; largest |windowed - whole file| over all rows (inf: a value one lacks)"
+        f"# chunks of {a.chunk_s:g} s; lead = lag; largest |windowed - whole file| over all rows (inf: a value one lacks)"
     )
     print("| samples | rows | lag s | " + " | ".join(COLUMNS) + " |")
     print("|---|---:|---:|" + "---:|" * len(COLUMNS))
     t0 = time.perf_counter()
     if a.only in (None, "simulator"):
         for name, samples, params in simulator_samples(a.scenarios, tuple(a.seeds), tuple(a.scales)):
-            compare(name, samples, a.lags, params)
+            compare(name, samples, a.lags, params, a.chunk_s)
     if a.only in (None, "broad"):
         from fusion.samples import Samples
 
         for trial, z in broad_trials():
             compare(
-                f"BROAD {trial[:2]}", Samples(t_s=z["t"], gyro_rps=z["gyr"], acc_mps2=z["acc"], mag_ut=z["mag"]), a.lags
+                f"BROAD {trial[:2]}",
+                Samples(t_s=z["t"], gyro_rps=z["gyr"], acc_mps2=z["acc"], mag_ut=z["mag"]),
+                a.lags,
+                chunk_s=a.chunk_s,
             )
     print(f"# {time.perf_counter() - t0:.0f} s, load average {os.getloadavg()[0]:.1f} at the end")
 

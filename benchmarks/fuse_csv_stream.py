@@ -8,7 +8,7 @@ static pressure and 1 Hz GPS fixes (tests/fusion/test_chunked.py writes it); wit
 differential pressure too, so the smoothed path reads the file twice (a first pass learns the
 airspeed's zero over the whole file).
 Run: .venv/bin/python benchmarks/fuse_csv_stream.py [--rows 100000 300000 1000000] [--smoothed 100000 300000 1000000]
-     [--pitot]
+     [--pitot [--flight-lag-s 240]]
 Results: docs/benchmarks/fusion.md ("mrec fuse --csv in chunks").
 """
 
@@ -29,9 +29,13 @@ sys.path.insert(0, str(ROOT / "tests" / "fusion"))
 from test_chunked import PEAK_RSS, write_level_board_csv  # noqa: E402
 
 
-def run(src: Path, out: Path, forward_only: bool) -> tuple[float, float]:
-    """(wall seconds, peak resident MB) of one `mrec fuse --csv` child."""
-    args = [sys.executable, "-c", PEAK_RSS, "fuse", "--csv", str(src), "--out", str(out)]
+def run(src: Path, out: Path, forward_only: bool, flight_lag_s: float | None = None) -> tuple[float, float]:
+    """(wall seconds, peak resident MB) of one `mrec fuse --csv` child; flight_lag_s: the lag a file
+    with a pitot is smoothed with instead of fusion.windowed.FLIGHT_LAG_S (set in the child)."""
+    child = PEAK_RSS
+    if flight_lag_s is not None:
+        child = f"import fusion.windowed\nfusion.windowed.FLIGHT_LAG_S = {float(flight_lag_s)!r}\n" + child
+    args = [sys.executable, "-c", child, "fuse", "--csv", str(src), "--out", str(out)]
     if forward_only:
         args.append("--forward-only")
     t0 = time.perf_counter()
@@ -47,11 +51,15 @@ def main() -> None:
     ap.add_argument("--rows", type=int, nargs="+", default=[100_000, 300_000, 1_000_000])
     ap.add_argument("--smoothed", type=int, nargs="*", default=[100_000, 300_000, 1_000_000])
     ap.add_argument("--pitot", action="store_true", help="the board has a pitot (diff_pressure_pa)")
+    ap.add_argument(
+        "--flight-lag-s", type=float, help="smooth the pitot board with this lag (the first pass alone: the road's 240)"
+    )
     a = ap.parse_args()
     print(
         f"# {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, {platform.processor() or platform.machine()}, "
         f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} at the start"
         + (", with a pitot" if a.pitot else "")
+        + (f", lag {a.flight_lag_s:g} s" if a.flight_lag_s is not None else "")
     )
     print("| path | rows | wall s | rows/s | peak MB |")
     print("|---|---:|---:|---:|---:|")
@@ -60,14 +68,14 @@ def main() -> None:
         warm_src, warm_out = Path(tmp) / "warm.csv", Path(tmp) / "warm-result.csv"
         write_level_board_csv(warm_src, 1_000, pitot=a.pitot)
         run(warm_src, warm_out, True)
-        run(warm_src, warm_out, False)  # each path compiles its own kernels
+        run(warm_src, warm_out, False, a.flight_lag_s)  # each path compiles its own kernels
         for rows in sorted(set(a.rows) | set(a.smoothed)):
             src, out = Path(tmp) / "samples.csv", Path(tmp) / "result.csv"
             write_level_board_csv(src, rows, pitot=a.pitot)
             for forward_only, name in ((True, "chunked, --forward-only"), (False, "windowed, smoothed (default)")):
                 if (forward_only and rows not in a.rows) or (not forward_only and rows not in a.smoothed):
                     continue
-                wall, peak_mb = run(src, out, forward_only)
+                wall, peak_mb = run(src, out, forward_only, a.flight_lag_s)
                 print(f"| {name} | {rows:,} | {wall:.1f} | {rows / wall:,.0f} | {peak_mb:.0f} |", flush=True)
     print(f"# load average {os.getloadavg()[0]:.1f} at the end")
 

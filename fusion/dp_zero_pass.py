@@ -8,7 +8,9 @@ every row grows with the file (72 bytes a row before). So:
 
 1. one pass over the chunks writes the columns the test needs (time, gyro, accelerometer, dp, GPS
    speed: 72 bytes a row) to an anonymous temporary file, deleted when done;
-2. every statistic is then found exactly by fusion.order_stats (histogram passes over that file,
+2. once the sample interval is known, one pass writes every row's two moving spreads (and
+   whether its sensors are finite: 24 bytes a row) to a second temporary file;
+3. every statistic is found exactly by fusion.order_stats (histogram passes over those files,
    BLOCK_ROWS rows at a time), in the order the test needs them; the moving spreads, the rotation
    test and the GPS test are computed per block with the rows either side they reach.
 
@@ -18,7 +20,7 @@ result equals `airdata.learn_dp_zero` over the whole arrays: the same order stat
 arithmetic per row; only the moving spreads' cumulative sums start at a block's margin instead of
 the file's first row (a rounding difference of about 1e-15 relative, which moves a row across a
 threshold only if it lies within that of it). tests/fusion/test_dp_zero_pass.py holds it.
-Disk: 72 bytes a row in the temporary directory for the length of the pass.
+Disk: 96 bytes a row in the temporary directory while the pass runs (96 MB for a million rows).
 """
 
 from __future__ import annotations
@@ -37,27 +39,30 @@ BLOCK_ROWS = 65_536
 STILL_WINDOW_S = 1.0  # fusion.stillness.still_mask's default window
 MAD_TO_SIGMA = 1.4826
 _T, _GYRO, _ACC, _DP, _SPEED = 0, slice(1, 4), slice(4, 7), 7, 8
-_WIDTH = 9  # float64 columns of a spilled row
+_WIDTH = 9  # float64 columns of a spilled row (72 bytes)
 
 
 class _Spill:
-    """The first pass's columns of every row in an anonymous temporary file, read back by rows."""
+    """Rows of `width` float64 columns in an anonymous temporary file, read back by row ranges."""
 
-    def __init__(self) -> None:
+    def __init__(self, width: int) -> None:
         self._file = tempfile.TemporaryFile(prefix="mrec-dp-zero-")
-        self.n = 0
+        self.width, self.n = width, 0
 
-    def append(self, chunk: Samples) -> None:
-        n = len(chunk)
-        speed = np.full(n, np.nan) if chunk.gps_speed_mps is None else chunk.gps_speed_mps
-        rows = np.column_stack([chunk.t_s, chunk.gyro_rps, chunk.acc_mps2, chunk.diff_pressure_pa, speed])
+    def append(self, rows: np.ndarray) -> None:
+        self._file.seek(0, 2)
         self._file.write(np.ascontiguousarray(rows, dtype=np.float64).tobytes())
-        self.n += n
+        self.n += rows.shape[0]
+
+    def append_samples(self, chunk: Samples) -> None:
+        """The still test's columns of a chunk: time, gyro, accelerometer, dp, GPS speed."""
+        speed = np.full(len(chunk), np.nan) if chunk.gps_speed_mps is None else chunk.gps_speed_mps
+        self.append(np.column_stack([chunk.t_s, chunk.gyro_rps, chunk.acc_mps2, chunk.diff_pressure_pa, speed]))
 
     def rows(self, a: int, b: int) -> np.ndarray:
-        """Rows [a, b) as a (b - a, 9) float64 array."""
-        self._file.seek(a * _WIDTH * 8)
-        return np.frombuffer(self._file.read((b - a) * _WIDTH * 8), dtype=np.float64).reshape(-1, _WIDTH)
+        """Rows [a, b) as a (b - a, width) float64 array."""
+        self._file.seek(a * self.width * 8)
+        return np.frombuffer(self._file.read((b - a) * self.width * 8), dtype=np.float64).reshape(-1, self.width)
 
     def close(self) -> None:
         self._file.close()
@@ -73,7 +78,7 @@ def learn_dp_zero_streamed(
     """`airdata.learn_dp_zero` of the chunks put together (in time order), in bounded memory; None
     when there is nothing to learn: no differential or no static pressure column (no airspeed),
     neither with a value, or under three rows."""
-    spill = _Spill()
+    spill = _Spill(_WIDTH)
     try:
         has_static = has_dp = False
         for chunk in chunks:
@@ -82,7 +87,7 @@ def learn_dp_zero_streamed(
             has_static = has_static or bool(np.isfinite(chunk.pressure_pa).any())
             has_dp = has_dp or bool(np.isfinite(chunk.diff_pressure_pa).any())
             if len(chunk):
-                spill.append(chunk)
+                spill.append_samples(chunk)
         if not (has_static and has_dp) or spill.n <= 2:
             return None
         return _Learner(spill, block_rows, {"cap": cap, "bins": bins}).dp_zero()
@@ -105,10 +110,26 @@ class _Learner:
         # the sample interval (stillness._window_len and still_periods: the median of diff(t))
         self.dt_s = float(order_stats.median(self.passes(self._diffs, 0, self.n - 1), **self.select)[0])
         self.w = window_len(self.dt_s, STILL_WINDOW_S)
-        p10, _ = order_stats.percentile(self.passes(self._spreads), 10, **self.select)
+        # the moving spreads once per row (finite, acc spread, gyro spread: 24 bytes a row on disk)
+        self.derived = _Spill(3)
+        try:
+            for a in range(0, self.n, self.block):
+                b = min(a + self.block, self.n)
+                ext, k = self._around(a, b, self.w // 2, 0.0)
+                finite, _, acc_spread, gyro_spread = spreads(ext[:, _ACC], ext[:, _GYRO], self.w)
+                own = slice(k, k + b - a)
+                self.derived.append(np.column_stack([finite[own], acc_spread[own], gyro_spread[own]]))
+            return self._from_spreads()
+        finally:
+            self.derived.close()
+
+    def _from_spreads(self) -> DpZero:
+        spread_cols = self.passes(lambda a, b: self.derived.rows(a, b)[:, 1:])
+        p10, _ = order_stats.percentile(spread_cols, 10, n=self.n, **self.select)
         self.acc_thr, self.gyro_thr = spread_thresholds(float(p10[0]), float(p10[1]))
         n_quiet = order_stats.count(self.passes(self._quiet_gyro))
-        self.bias = order_stats.median(self.passes(self._quiet_gyro), **self.select)[0] if n_quiet else np.zeros(3)
+        quiet_gyro = self.passes(self._quiet_gyro)
+        self.bias = order_stats.median(quiet_gyro, n=n_quiet, **self.select)[0] if n_quiet else np.zeros(3)
         periods = [(p, self._period_stats(*p)) for p in self._still_periods()]
         if len(periods) >= 2:
             periods = calm_of(periods, np.array([spread for _, (_, spread) in periods]))
@@ -129,46 +150,39 @@ class _Learner:
     def _diffs(self, a: int, b: int) -> np.ndarray:
         return np.diff(self.spill.rows(a, b + 1)[:, _T])
 
-    def _block(self, a: int, b: int) -> tuple[np.ndarray, ...]:
-        """The still test's inputs over rows [a, b) and the rows its windows reach either side
-        (`_around`): (those rows, the slice of [a, b) in them, finite, gyro zeroed where not
-        finite, the accelerometer's and the gyro's moving spreads)."""
-        ext, k = self._around(a, b)
-        finite, gyro_f, acc_spread, gyro_spread = spreads(ext[:, _ACC], ext[:, _GYRO], self.w)
-        own = slice(k, k + b - a)
-        return ext, own, finite, gyro_f, acc_spread, gyro_spread
-
-    def _around(self, a: int, b: int) -> tuple[np.ndarray, int]:
-        """Rows [a, b) with w // 2 rows and more than GPS_NEAR_S either side (fewer at the file's ends),
-        and where row a is in them."""
-        before = after = self.w // 2 + 1
+    def _around(self, a: int, b: int, margin_rows: int, margin_s: float) -> tuple[np.ndarray, int]:
+        """Rows [a, b) with more than margin_rows rows and margin_s seconds either side (fewer at
+        the file's ends), and where row a is in them."""
+        before = after = margin_rows + 1
         while True:
             lo, hi = max(0, a - before), min(self.n, b + after)
             ext = self.spill.rows(lo, hi)
             t = ext[:, _T]
-            low_ok = lo == 0 or (a - lo > self.w // 2 and t[0] < t[a - lo] - GPS_NEAR_S)
-            high_ok = hi == self.n or (hi - b > self.w // 2 and t[-1] > t[b - 1 - lo] + GPS_NEAR_S)
+            low_ok = lo == 0 or (a - lo > margin_rows and t[0] < t[a - lo] - margin_s)
+            high_ok = hi == self.n or (hi - b > margin_rows and t[-1] > t[b - 1 - lo] + margin_s)
             if low_ok and high_ok:
                 return ext, a - lo
             before, after = before * (1 if low_ok else 2), after * (1 if high_ok else 2)
 
-    def _spreads(self, a: int, b: int) -> np.ndarray:
-        _, own, _, _, acc_spread, gyro_spread = self._block(a, b)
-        return np.column_stack([acc_spread[own], gyro_spread[own]])
-
-    def _quiet(self, finite, acc_spread, gyro_spread) -> np.ndarray:
-        return finite & (acc_spread <= self.acc_thr) & (gyro_spread <= self.gyro_thr)
+    def _quiet(self, a: int, b: int) -> np.ndarray:
+        finite, acc_spread, gyro_spread = self.derived.rows(a, b).T
+        return (finite > 0) & (acc_spread <= self.acc_thr) & (gyro_spread <= self.gyro_thr)
 
     def _quiet_gyro(self, a: int, b: int) -> np.ndarray:
-        _, own, finite, gyro_f, acc_spread, gyro_spread = self._block(a, b)
-        return gyro_f[own][self._quiet(finite, acc_spread, gyro_spread)[own]]
+        rows = self.spill.rows(a, b)
+        finite = self.derived.rows(a, b)[:, 0] > 0
+        gyro_f = np.where(finite[:, None], rows[:, _GYRO], 0.0)
+        return gyro_f[self._quiet(a, b)]
 
     def _still(self, a: int, b: int) -> np.ndarray:
-        """airdata.learn_dp_zero's mask over rows [a, b): still, dp finite, GPS not moving."""
-        ext, own, finite, gyro_f, acc_spread, gyro_spread = self._block(a, b)
-        mask = self._quiet(finite, acc_spread, gyro_spread) & not_rotating(gyro_f, self.bias, self.w)
-        mask &= np.isfinite(ext[:, _DP]) & ~moving_by_gps(ext[:, _T], ext[:, _SPEED])
-        return mask[own]
+        """airdata.learn_dp_zero's mask over rows [a, b): still, dp finite, GPS not moving; the rate
+        test's window and the nearest fix reach w // 2 rows and GPS_NEAR_S either side."""
+        ext, k = self._around(a, b, self.w // 2, GPS_NEAR_S)
+        finite = np.all(np.isfinite(ext[:, _ACC]), axis=1) & np.all(np.isfinite(ext[:, _GYRO]), axis=1)
+        gyro_f = np.where(finite[:, None], ext[:, _GYRO], 0.0)
+        own = slice(k, k + b - a)
+        mask = self._quiet(a, b) & not_rotating(gyro_f, self.bias, self.w)[own]
+        return mask & np.isfinite(ext[own, _DP]) & ~moving_by_gps(ext[:, _T], ext[:, _SPEED])[own]
 
     def _still_periods(self) -> list[tuple[int, int]]:
         """stillness.still_periods(t, mask, min_duration_s=MIN_STILL_S) over the blocks: [start, stop)."""

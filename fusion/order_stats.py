@@ -130,9 +130,10 @@ def order_statistics(
     return (values[:, 0] if one_d else values), n
 
 
-def median(passes: Passes, **kw) -> tuple[np.ndarray, int]:
-    """(np.median(stream, axis=0), n), bit for bit: the middle value, or the mean of the two."""
-    n = count(passes)
+def median(passes: Passes, n: int | None = None, **kw) -> tuple[np.ndarray, int]:
+    """(np.median(stream, axis=0), n), bit for bit: the middle value, or the mean of the two.
+    n: the stream's length when known (else a pass counts it)."""
+    n = count(passes) if n is None else n
     if n == 0:
         raise ValueError("the median of an empty stream")
     ranks = [n // 2] if n % 2 else [n // 2 - 1, n // 2]
@@ -140,10 +141,10 @@ def median(passes: Passes, **kw) -> tuple[np.ndarray, int]:
     return (values[0] if n % 2 else (values[0] + values[1]) / 2.0), n
 
 
-def percentile(passes: Passes, q: float, **kw) -> tuple[np.ndarray, int]:
+def percentile(passes: Passes, q: float, n: int | None = None, **kw) -> tuple[np.ndarray, int]:
     """(np.percentile(stream, q, axis=0), n) with numpy's default (linear) method, bit for bit:
     numpy 2's virtual index (n - 1) q / 100 and its two-sided interpolation (_lerp)."""
-    n = count(passes)
+    n = count(passes) if n is None else n
     if n == 0:
         raise ValueError("a percentile of an empty stream")
     virtual = (n - 1) * np.true_divide(q, 100)

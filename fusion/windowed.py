@@ -42,6 +42,9 @@ from fusion.samples import Samples, concat_samples, slice_samples
 from fusion.track import track
 
 LAG_S = 240.0  # the future each attitude row is smoothed with (benchmarks/fixed_lag.py: at 120 s the 5 Hz board still moved by 0.03 deg)
+# ...on a flight (a file with a pitot): the simulated flights' tilt needs more future than a road's
+# or a box's (docs/benchmarks/fusion.md, "The lag for flights": chosen on some flights, reported on others)
+FLIGHT_LAG_S = 600.0
 LEAD_S = 30.0  # the committed past the zero-phase average of the force starts from (10 of its 3 s time constants)
 CONTEXT_S = 300.0  # air data and track: half the altitude's 600 s median window, either side
 # The largest difference from the whole-file run measured at LAG_S (benchmarks/fixed_lag.py)
@@ -61,9 +64,14 @@ def learn_dp_zero_in_chunks(chunks: Iterable[Samples], **bounds) -> airdata.DpZe
     under three rows (the windows are the file).
 
     In bounded memory (fusion.dp_zero_pass): the still test's whole-file percentiles and medians
-    are found exactly by passes over the columns it needs, spilled to a temporary file (72 bytes
-    a row on disk), not kept in memory. bounds: its block_rows, cap and bins (tests)."""
+    are found exactly by passes over the columns it needs and their moving spreads, spilled to
+    temporary files (96 bytes a row on disk), not kept in memory. bounds: its block_rows, cap and bins (tests)."""
     return learn_dp_zero_streamed(chunks, **bounds)
+
+
+def lag_for(has_pitot: bool) -> float:
+    """The smoother's lag for a file: FLIGHT_LAG_S with a pitot (an aircraft), LAG_S without."""
+    return FLIGHT_LAG_S if has_pitot else LAG_S
 
 
 def fuse_in_windows(

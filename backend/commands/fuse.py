@@ -24,8 +24,7 @@ def _write(out: Path, result: dict, columns: list[str]) -> None:
 
 
 def _fuse_csv_in_chunks(csv_in: Path, out: Path, forward_only: bool) -> None:
-    """Read, fuse and write a chunk at a time: memory stays flat however long the file (except the
-    pitot's first pass below, which keeps a few columns of every row). Smoothed
+    """Read, fuse and write a chunk at a time: memory stays flat however long the file. Smoothed
     (fusion.windowed: the batch path over overlapping windows, a fixed-lag smoother) or forward
     only (fusion.chunked: the live filter). The result goes to OUT.part first and replaces OUT
     only when the whole file was fused, so a refused row (named by its line) leaves no
@@ -35,9 +34,10 @@ def _fuse_csv_in_chunks(csv_in: Path, out: Path, forward_only: bool) -> None:
     from fusion.chunked import ChunkedFusion
     from fusion.csv_io import CsvInputError, iter_sample_chunks, streamed_columns, write_result_rows
     from fusion.pipeline import FusionInputError
-    from fusion.windowed import LAG_S, fuse_in_windows, learn_dp_zero_in_chunks
+    from fusion.windowed import fuse_in_windows, lag_for, learn_dp_zero_in_chunks
 
     part = out.with_name(out.name + ".part")
+    pitot = not forward_only and _has_pitot(csv_in)
     cols: list[str] = []
     rows = 0
 
@@ -52,8 +52,8 @@ def _fuse_csv_in_chunks(csv_in: Path, out: Path, forward_only: bool) -> None:
             fusion = ChunkedFusion()
             results = (fusion.push(chunk) for chunk in chunks())
         else:
-            dp_zero = learn_dp_zero_in_chunks(iter_sample_chunks(csv_in)) if _has_pitot(csv_in) else None
-            results = fuse_in_windows(chunks(), dp_zero=dp_zero)
+            dp_zero = learn_dp_zero_in_chunks(iter_sample_chunks(csv_in)) if pitot else None
+            results = fuse_in_windows(chunks(), lag_s=lag_for(pitot), dp_zero=dp_zero)
         with open(part, "w", newline="", encoding="utf-8") as handle:
             for result in results:
                 if rows == 0:
@@ -67,7 +67,7 @@ def _fuse_csv_in_chunks(csv_in: Path, out: Path, forward_only: bool) -> None:
     except OSError as e:
         part.unlink(missing_ok=True)
         raise exits.fail(f"{out}: cannot write: {e.strerror or e}", exits.EXIT_IO)
-    how = "forward only" if forward_only else f"smoothed with a {LAG_S:g} s lag"
+    how = "forward only" if forward_only else f"smoothed with a {lag_for(pitot):g} s lag"
     typer.echo(f"{out}: {rows} samples (fused in chunks, {how}), columns {', '.join(cols)}")
 
 

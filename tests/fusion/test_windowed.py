@@ -17,7 +17,7 @@ from fusion import airdata
 from fusion.csv_io import CHUNK_ROWS, read_samples_csv
 from fusion.pipeline import fuse
 from fusion.samples import Samples, slice_samples
-from fusion.windowed import LAG_S, TOLERANCE, fuse_in_windows, learn_dp_zero_in_chunks
+from fusion.windowed import FLIGHT_LAG_S, LAG_S, TOLERANCE, fuse_in_windows, learn_dp_zero_in_chunks
 
 COLUMNS = ("roll_deg", "pitch_deg", "heading_deg", "alt_m", "airspeed_mps", "east_m", "north_m", "speed_mps")
 ANGLES = ("roll_deg", "pitch_deg", "heading_deg")
@@ -201,7 +201,8 @@ def test_the_cli_gives_the_whole_files_airspeed_with_a_pitot(tmp_path):
     with open(src, "w") as f:
         f.write(",".join(names) + "\n")
         np.savetxt(f, np.column_stack(cols), fmt="%.17g", delimiter=",")
-    _fuse_csv(src, out)
+    res = _fuse_csv(src, out)
+    assert f"smoothed with a {FLIGHT_LAG_S:g} s lag" in res.stdout  # a pitot: a flight's lag
     whole = fuse(read_samples_csv(src), smooth=True)["airspeed_mps"]
     with open(out) as f:
         got = np.array([float(r["airspeed_mps"]) if r["airspeed_mps"] else np.nan for r in csv.DictReader(f)])
