@@ -43,7 +43,8 @@ from fusion.track import track
 
 LAG_S = 240.0  # the future each attitude row is smoothed with (benchmarks/fixed_lag.py: at 120 s the 5 Hz board still moved by 0.03 deg)
 # ...on a flight (a file with a pitot): the simulated flights' tilt needs more future than a road's
-# or a box's (docs/benchmarks/fusion.md, "The lag for flights": chosen on some flights, reported on others)
+# or a box's (docs/benchmarks/fusion.md, "The lag for flights": chosen on seed 2's four flights, the
+# longest lag measured; there the tilt is within 0.013 deg of the whole file, 0.23 at 240 s)
 FLIGHT_LAG_S = 600.0
 LEAD_S = 30.0  # the committed past the zero-phase average of the force starts from (10 of its 3 s time constants)
 CONTEXT_S = 300.0  # air data and track: half the altitude's 600 s median window, either side
