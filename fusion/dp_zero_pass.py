@@ -77,7 +77,7 @@ def learn_dp_zero_streamed(
 ) -> DpZero | None:
     """`airdata.learn_dp_zero` of the chunks put together (in time order), in bounded memory; None
     when there is nothing to learn: no differential or no static pressure column (no airspeed),
-    neither with a value, or under three rows."""
+    one of them without a single value, or under three rows."""
     spill = _Spill(_WIDTH)
     try:
         has_static = has_dp = False
