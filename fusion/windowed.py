@@ -1,5 +1,4 @@
-"""The batch (smoothed) path over a long sample file in overlapping windows, in flat memory (but
-for the pitot's first pass, `learn_dp_zero_in_chunks`).
+"""The batch (smoothed) path over a long sample file in overlapping windows, in flat memory.
 
 `mrec fuse --csv` without `--forward-only` reads the file a chunk at a time (fusion.csv_io) and
 fuses each chunk with `fusion.pipeline.fuse(smooth=True)` over a window around it; only the
@@ -17,7 +16,7 @@ chunk's own rows are kept. Two parts, two reaches:
 - the airspeed's zero is the whole file's: it is learned from every still period of the
   recording (their medians interpolated, the calm test against the quietest period, the noise
   floor over all of them), which no window sees. `learn_dp_zero_in_chunks` learns it in a first
-  pass over the file and `fuse_in_windows(dp_zero=...)` gives it to every window, so the
+  pass over the file (in bounded memory: fusion.dp_zero_pass) and `fuse_in_windows(dp_zero=...)` gives it to every window, so the
   airspeed is the whole file's to rounding.
 
 How far each falls from the whole-file run was measured, not assumed (benchmarks/fixed_lag.py,
@@ -36,12 +35,17 @@ import numpy as np
 
 from fusion import airdata
 from fusion.attitude import FilterParams
+from fusion.dp_zero_pass import learn_dp_zero_streamed
 from fusion.estimation import AttitudeEstimate, FixedLagSmoother
 from fusion.pipeline import _first_fix, fuse, magnetic_reference
 from fusion.samples import Samples, concat_samples, slice_samples
 from fusion.track import track
 
 LAG_S = 240.0  # the future each attitude row is smoothed with (benchmarks/fixed_lag.py: at 120 s the 5 Hz board still moved by 0.03 deg)
+# ...on a flight (a file with a pitot): the simulated flights' tilt needs more future than a road's
+# or a box's (docs/benchmarks/fusion.md, "The lag for flights": chosen on seed 2's four flights, the
+# longest lag measured; there the tilt is within 0.013 deg of the whole file, 0.23 at 240 s)
+FLIGHT_LAG_S = 600.0
 LEAD_S = 30.0  # the committed past the zero-phase average of the force starts from (10 of its 3 s time constants)
 CONTEXT_S = 300.0  # air data and track: half the altitude's 600 s median window, either side
 # The largest difference from the whole-file run measured at LAG_S (benchmarks/fixed_lag.py)
@@ -55,37 +59,20 @@ TOLERANCE = {
 }  # heading: where the field is trusted
 
 
-def learn_dp_zero_in_chunks(chunks: Iterable[Samples]) -> airdata.DpZero | None:
+def learn_dp_zero_in_chunks(chunks: Iterable[Samples], **bounds) -> airdata.DpZero | None:
     """The whole file's pitot zero (`airdata.learn_dp_zero`) from a first pass over its chunks, or
     None when there is nothing to learn: no differential or no static pressure (no airspeed), or
     under three rows (the windows are the file).
 
-    The still test's thresholds are the file's own (percentiles of the moving spread over every
-    row, the gyro bias the median of every quiet row), so the first pass keeps the columns it
-    needs for every row: time, gyro, accelerometer, dp and GPS speed, 72 bytes a row in float64
-    (72 MB a million rows), not the other columns and not the fused result."""
-    parts: dict[str, list[np.ndarray]] = {"t_s": [], "gyro_rps": [], "acc_mps2": [], "diff_pressure_pa": []}
-    speeds: list[np.ndarray] = []
-    has_static = has_dp = False
-    for chunk in chunks:
-        if chunk.diff_pressure_pa is None or chunk.pressure_pa is None:
-            return None
-        has_static = has_static or bool(np.isfinite(chunk.pressure_pa).any())
-        has_dp = has_dp or bool(np.isfinite(chunk.diff_pressure_pa).any())
-        for name, kept in parts.items():
-            kept.append(np.asarray(getattr(chunk, name), dtype=np.float64))
-        if chunk.gps_speed_mps is not None:
-            speeds.append(np.asarray(chunk.gps_speed_mps, dtype=np.float64))
-    columns = {name: np.concatenate(kept) if kept else np.zeros(0) for name, kept in parts.items()}
-    if not (has_static and has_dp) or len(columns["t_s"]) <= 2:
-        return None
-    return airdata.learn_dp_zero(
-        columns["diff_pressure_pa"],
-        t_s=columns["t_s"],
-        gyro_rps=columns["gyro_rps"],
-        acc_mps2=columns["acc_mps2"],
-        gps_speed_mps=np.concatenate(speeds) if speeds else None,
-    )
+    In bounded memory (fusion.dp_zero_pass): the still test's whole-file percentiles and medians
+    are found exactly by passes over the columns it needs and their moving spreads, spilled to
+    temporary files (96 bytes a row on disk), not kept in memory. bounds: its block_rows, cap and bins (tests)."""
+    return learn_dp_zero_streamed(chunks, **bounds)
+
+
+def lag_for(has_pitot: bool) -> float:
+    """The smoother's lag for a file: FLIGHT_LAG_S with a pitot (an aircraft), LAG_S without."""
+    return FLIGHT_LAG_S if has_pitot else LAG_S
 
 
 def fuse_in_windows(
