@@ -209,5 +209,5 @@ def test_a_failed_page_offers_try_again_under_the_csp(server, make_page):
     page.get_by_role("heading", name="The server did not answer").wait_for()
     page.unroute("**/api/session")
     page.get_by_role("button", name="Try again").click()
-    page.get_by_role("heading", name="Boards").wait_for()  # the reload signed in and drew the fleet
+    page.get_by_role("heading", name="Boards", exact=True).wait_for()  # the reload signed in and drew the fleet
     assert page.evaluate("window.__csp") == []

@@ -291,9 +291,11 @@ def test_leaving_a_recording_page_while_it_loads_leaves_the_next_page_alone(site
     while not held:
         page.wait_for_timeout(50)
     page.evaluate("() => { location.hash = '#/'; }")
-    page.get_by_role("heading", name="Boards").wait_for()
+    page.get_by_role("heading", name="Boards", exact=True).wait_for()
     with page.expect_response("**/api/recordings/*/series*"):
         held[0].continue_()
     page.evaluate("() => new Promise((done) => setTimeout(() => setTimeout(done, 50), 50))")  # its handlers ran
     assert rp.errors == []
-    assert page.get_by_role("heading", name="Boards").is_visible() and page.locator(".rec-grid").count() == 0
+    assert (
+        page.get_by_role("heading", name="Boards", exact=True).is_visible() and page.locator(".rec-grid").count() == 0
+    )

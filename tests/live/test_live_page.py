@@ -207,7 +207,8 @@ def test_flash_download_through_a_failed_wait_and_a_resume_in_words(page, server
         page.evaluate(WATCH_FLASH)
         page.click("#flash-btn")
         (session,) = server.application.live.sessions()
-        wait_until(lambda: session.flash is not None and session.flash.pages_done >= 800, "800 pages read")
+        # about 40 s on a quiet machine; the guard is for three test processes on two cores
+        wait_until(lambda: session.flash is not None and session.flash.pages_done >= 800, "800 pages read", timeout=300)
         paced.unplug()
         wait_text(
             "() => document.querySelector('#st-state').textContent.startsWith('unplugged')", "the unplugged state"
