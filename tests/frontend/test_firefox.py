@@ -67,4 +67,14 @@ def test_fleet_and_recording_pages_draw_in_firefox(site, output_dir):
     assert result["live"]["hash"] == "#/live" and result["live"]["state"] == "not connected", result["live"]
     assert result["live"]["charts"] == ["speed", "roll", "heading", "alt"] and result["live"]["ports"], result["live"]
     assert result["outside"] == []
-    assert [e for e in result["errors"] if "WebGL" not in e] == []
+    # A reload cuts the requests the page being left still has out, and Firefox (now and then,
+    # under load) reports their "NetworkError when attempting to fetch resource" from that page
+    # as it is torn down, after app.js's unhandledrejection handler can say it was leaving. That
+    # one error, in that one step, is the browser's; any other error in any step fails the test.
+    cut_by_the_reload = "NetworkError when attempting to fetch resource"
+    errors = [
+        (step, e)
+        for step, e in zip(result["error_steps"], result["errors"])
+        if "WebGL" not in e and not (step == "reload" and cut_by_the_reload in e)
+    ]
+    assert errors == []
