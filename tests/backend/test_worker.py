@@ -49,6 +49,21 @@ def _until(predicate, what: str, guard_s: float = 120.0) -> None:
         time.sleep(0.01)
 
 
+def _hold_mid_job(db, job_id: int, worker) -> str:
+    """Take the database's write lock once `worker` has claimed the job, and keep it (the caller
+    rolls back): the worker can make no further write (progress, results), so it is certainly
+    held between claim and done. The job's lease owner."""
+    while True:
+        db.conn.execute("BEGIN IMMEDIATE")
+        state, owner = db.execute("SELECT state, lease_owner FROM jobs WHERE id = ?", [job_id]).fetchone()
+        if state == "running":
+            return owner
+        db.conn.execute("ROLLBACK")
+        assert state == "queued", "the worker finished before the test could hold it mid-job"
+        assert worker.proc.poll() is None, worker.stop()
+        time.sleep(0.005)
+
+
 def test_progress_is_pushed_while_the_job_runs(client, spawn_worker, settings):
     """The event stream shows the job moving through its stages, not only its end.
 
@@ -75,15 +90,7 @@ def test_progress_is_pushed_while_the_job_runs(client, spawn_worker, settings):
     _until(lambda: states, "the stream's first event")  # sent before any worker exists
     db = connect(settings.db_path)
     worker = spawn_worker()
-    while True:
-        db.conn.execute("BEGIN IMMEDIATE")
-        state = db.execute("SELECT state FROM jobs WHERE id = ?", [job_id]).fetchone()[0]
-        if state == "running":
-            break
-        db.conn.execute("ROLLBACK")
-        assert state == "queued", "the worker finished before the test could hold it mid-job"
-        assert worker.proc.poll() is None, worker.stop()
-        time.sleep(0.005)
+    _hold_mid_job(db, job_id, worker)
     try:
         _until(lambda: any(s["state"] == "running" for s in states), "the running state on the stream", 20.0)
     finally:
@@ -105,15 +112,7 @@ def test_sigkill_mid_job_then_another_worker_finishes_it(client, spawn_worker, s
     victim = spawn_worker("--lease", "1.5")
     # Hold the database's write lock while the worker is mid-job: it can make no further
     # write (progress, results), so it is certainly killed between claim and done.
-    while True:
-        db.conn.execute("BEGIN IMMEDIATE")
-        state, owner = db.execute("SELECT state, lease_owner FROM jobs WHERE id = ?", [job_id]).fetchone()
-        if state == "running":
-            break
-        db.conn.execute("ROLLBACK")
-        assert state == "queued", "the worker finished before the test could hold it mid-job"
-        assert victim.proc.poll() is None, victim.stop()
-        time.sleep(0.005)
+    owner = _hold_mid_job(db, job_id, victim)
     victim.kill()
     db.conn.execute("ROLLBACK")
     assert victim.proc.returncode == -9
