@@ -230,6 +230,19 @@ def _estimate(xr, xb, psi, p_rr, ph, flags, smoothed: bool) -> AttitudeEstimate:
     )
 
 
+def magnetic_reference_rows(mag_reference: np.ndarray | None, n: int) -> np.ndarray:
+    """(N,3) of (field norm uT, dip rad, declination rad) from a (3,) or (N,3) reference (None:
+    learn norm and dip, no declination), always a new writable C-contiguous float64 array.
+
+    Always a copy: a broadcast view is read-only, and for N = 1 `np.ascontiguousarray` returned
+    it as it was (one row is contiguous whatever its strides), so numba compiled the filter a
+    second time for a read-only array (tests/fusion/test_jit_cache.py).
+    """
+    if mag_reference is None:
+        return np.tile(np.array([np.nan, np.nan, 0.0]), (n, 1))
+    return np.array(np.broadcast_to(np.asarray(mag_reference, dtype=np.float64), (n, 3)), dtype=np.float64, order="C")
+
+
 def estimate(
     t_s: np.ndarray,
     gyro_rps: np.ndarray,
@@ -255,10 +268,7 @@ def estimate(
     mag = np.full((n, 3), np.nan) if mag_ut is None else np.ascontiguousarray(mag_ut, dtype=np.float64).reshape(n, 3)
     gps = np.full(n, np.nan) if gps_speed_mps is None else np.ascontiguousarray(gps_speed_mps, dtype=np.float64)
     ground = np.ones(n) if speed_is_ground is None else np.asarray(speed_is_ground, dtype=np.float64).reshape(n)
-    if mag_reference is None:
-        mref = np.tile(np.array([np.nan, np.nan, 0.0]), (n, 1))
-    else:
-        mref = np.ascontiguousarray(np.broadcast_to(np.asarray(mag_reference, float), (n, 3)))
+    mref = magnetic_reference_rows(mag_reference, n)
     prm = (params or FilterParams()).record()
     if not (smooth_pass and n > 1):
         return forward_estimate(t, gyro, y, mag, gps, ground, mref, prm, new_state(), np.nan)
@@ -381,10 +391,7 @@ class FixedLagSmoother:
         mag = np.full((n, 3), np.nan) if mag_ut is None else np.ascontiguousarray(mag_ut, dtype=np.float64)
         gps = np.full(n, np.nan) if gps_speed_mps is None else np.ascontiguousarray(gps_speed_mps, dtype=np.float64)
         ground = np.ones(n) if speed_is_ground is None else np.ascontiguousarray(speed_is_ground, dtype=np.float64)
-        if mag_reference is None:
-            mref = np.tile(np.array([np.nan, np.nan, 0.0]), (n, 1))
-        else:
-            mref = np.ascontiguousarray(np.broadcast_to(np.asarray(mag_reference, float), (n, 3)))
+        mref = magnetic_reference_rows(mag_reference, n)
         inputs = (t, gyro, y, mag, gps, ground, mref)
         b = n_own
         own = [np.ascontiguousarray(x[:b]) for x in inputs]

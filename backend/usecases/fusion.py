@@ -93,11 +93,6 @@ def warm_up() -> float:
             gps_course_deg=0.0 * fix,
         )
     )
-    # one sample takes the forward-only path (fusion.estimation.estimate: no smoother below two
-    # samples), a signature of the filter the run above does not compile: with a fresh cache,
-    # tests/fusion/test_pipeline.py's one-sample fuse compiled attitude.forward_compact after
-    # this warm-up (47 s in the clean-clone CI), as a worker would at a one-sample segment
-    fuse(Samples(t_s=np.zeros(1), gyro_rps=np.zeros((1, 3)), acc_mps2=np.array([[0.0, 0.0, 9.80665]])))
     _warm_live()
     nearest_place(30.5, 114.3)  # the gazetteer's table loads once per process (seconds)
     return time.monotonic() - t0

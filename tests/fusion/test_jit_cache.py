@@ -45,3 +45,54 @@ def test_the_warm_up_compiles_the_live_conversion():
 
     _warm_live()
     assert counts_to_si.signatures  # compiled (or loaded from the cache) for the live records
+
+
+def _forward_compact_argument_types(monkeypatch, run) -> list[tuple]:
+    """numba's types of the arguments each forward_compact call in `run()` gets: the signature
+    it dispatches to (a new one is a compile)."""
+    import numba
+
+    from fusion import estimation
+
+    seen = []
+    real = estimation.forward_compact
+
+    def spy(*args):
+        seen.append(tuple(numba.typeof(a) for a in args))
+        return real(*args)
+
+    monkeypatch.setattr(estimation, "forward_compact", spy)
+    run()
+    monkeypatch.setattr(estimation, "forward_compact", real)
+    return seen
+
+
+def test_one_sample_and_many_samples_use_one_compiled_signature(monkeypatch):
+    """A one-sample estimate (no smoother below two samples) passed a read-only magnetic
+    reference, a second signature of the filter to compile (warm_up fused one extra sample
+    only for it); now one signature serves one sample, many, and the live path."""
+    if not jit.NUMBA_ENABLED:
+        pytest.skip("MREC_NO_NUMBA: nothing is compiled")
+    import numpy as np
+
+    from backend.usecases.fusion import _warm_live
+    from fusion.attitude import forward_compact
+    from fusion.estimation import estimate
+
+    def run(n, **kw):
+        t = np.arange(n) / 100.0
+        acc = np.tile([0.0, 0.0, 9.80665], (n, 1))
+        return lambda: estimate(t, np.zeros((n, 3)), acc, np.tile([20.0, 0.0, -40.0], (n, 1)), **kw)
+
+    reference = np.array([50.0, 1.0, 0.1])
+    calls = []
+    for n in (1, 2, 500):
+        calls += _forward_compact_argument_types(monkeypatch, run(n, smooth_pass=False))
+        calls += _forward_compact_argument_types(monkeypatch, run(n, smooth_pass=False, mag_reference=reference))
+    calls += _forward_compact_argument_types(monkeypatch, run(1, mag_reference=reference))  # batch asked, one sample
+    calls += _forward_compact_argument_types(monkeypatch, _warm_live)
+    assert len(calls) == 8
+    assert len(set(calls)) == 1, set(calls)
+    assert all(not getattr(ty, "readonly", False) for ty in calls[0])
+    assert str(calls[0]).count("readonly") == 0
+    assert any(sig == calls[0] for sig in forward_compact.signatures)
