@@ -24,8 +24,8 @@ One sample (`_step`), stage by stage, each a small function numba inlines:
    (first column of R, eq. 4) from the magnetometer against its reference (fusion.heading).
 
 `filter_step` is the one entry point per sample: the batch forward passes (`forward`,
-`forward_compact`, `forward_frame`) inline the same `_step` and the streaming form (fusion.stream) calls it, so
-both give the same numbers. The RTS smoother (fusion.smoother) reuses `predict` and
+`forward_compact`, `forward_frame`) call the same compiled `_step` and the streaming form
+(fusion.stream) calls it, so both give the same numbers. The RTS smoother (fusion.smoother) reuses `predict` and
 `project_to_sphere`; fusion.estimation runs all of it over whole arrays.
 
 The filter's memory is one record (`STATE_DTYPE`: x of eq. (7), n, the low-passes, the field
@@ -224,11 +224,15 @@ def new_record(dtype: np.dtype) -> np.recarray:
     return np.zeros(1, dtype).view(np.recarray)
 
 
-@jit(inline=True)
+@jit
 def _step(s, P, w_in, y, mag, gps_speed, speed_is_ground, mref, dt, p, wk):
     """One sample, in the order of the paper's equations; returns its flags (F_*).
 
-    filter_step's body, inlined into the batch loops (no call per sample).
+    filter_step's body, and what the batch loops call per sample. Compiled once, on its own: its
+    stages are inlined into it, but it is not inlined into the four loops that call it, where
+    numba typed and optimised the whole step four times over (a fresh compile took about four
+    times the CPU; the kernel's speed is the same within 2 %, docs/benchmarks/fusion.md): one
+    call per sample costs nothing measurable beside the step's body.
     """
     if s.initialised == 0.0:
         if not _init(s, P, w_in, y, p):  # eq. (7): r from the first specific force

@@ -45,6 +45,16 @@ def cache_dir(sources: Path = _SOURCES) -> str:
 
 _CACHE_DIR = cache_dir() if NUMBA_ENABLED else ""
 
+# every compiled function (numba dispatcher) made here, for compiled_signatures()
+DISPATCHERS: list = []
+
+
+def compiled_signatures() -> dict[str, set]:
+    """The signatures each compiled function has now (compiled, or loaded from the cache), by
+    module and name: what a process has compiled so far (tests/fusion/test_jit_cache.py checks
+    that nothing after warm_up adds one, benchmarks/jit_compile.py counts them)."""
+    return {f"{d.py_func.__module__}.{d.py_func.__qualname__}": set(d.signatures) for d in DISPATCHERS}
+
 
 def jit(func=None, *, inline: bool = False):
     """numba.njit(cache=True, no NRT) when enabled; the function unchanged otherwise.
@@ -61,7 +71,9 @@ def jit(func=None, *, inline: bool = False):
         previous = numba.config.CACHE_DIR
         numba.config.CACHE_DIR = _CACHE_DIR  # read once, when njit sets up the function's cache
         try:
-            return numba.njit(**opts)(func)
+            dispatcher = numba.njit(**opts)(func)
+            DISPATCHERS.append(dispatcher)
+            return dispatcher
         finally:
             numba.config.CACHE_DIR = previous
     return func

@@ -63,7 +63,7 @@ def retire_worker(app: App, actor: Actor, worker: str) -> None:
 
 def warm_up() -> float:
     """Import and compile what fusing a dump needs (numba's filter, the smoother, air data, the
-    track, the flash parser) on a few synthetic samples, and load the gazetteer the trip's place
+    track, the flash parser, event detection's Viterbi) on a few synthetic samples, and load the gazetteer the trip's place
     names come from (transport.places), so that the first real job does not pay for it; seconds
     taken. A worker says it is ready only after this."""
     import numpy as np
@@ -72,6 +72,7 @@ def warm_up() -> float:
     from fusion.samples import Samples
     from ingest.flash import parse_image  # noqa: F401  (imported for the first job)
     from transport.places import nearest_place
+    from transport.viterbi import viterbi
 
     t0 = time.monotonic()
     n = 50
@@ -93,6 +94,7 @@ def warm_up() -> float:
             gps_course_deg=0.0 * fix,
         )
     )
+    viterbi(np.zeros((2, 2)), 1.0)  # event detection's motion states (transport.motion), after every fuse
     _warm_live()
     nearest_place(30.5, 114.3)  # the gazetteer's table loads once per process (seconds)
     return time.monotonic() - t0

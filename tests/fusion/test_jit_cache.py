@@ -96,3 +96,41 @@ def test_one_sample_and_many_samples_use_one_compiled_signature(monkeypatch):
     assert all(not getattr(ty, "readonly", False) for ty in calls[0])
     assert str(calls[0]).count("readonly") == 0
     assert any(sig == calls[0] for sig in forward_compact.signatures)
+
+
+def test_after_the_warm_up_a_dump_and_a_live_stream_compile_nothing():
+    """What a worker's start and `make install` compile (warm_up) covers every signature the
+    first dump's job and the first live stream use: none of them waits for a compiler. A new
+    signature after warm_up would be a compile at job time on a fresh install (a one-sample
+    segment did that; event detection's Viterbi was not warmed at all)."""
+    if not jit.NUMBA_ENABLED:
+        pytest.skip("MREC_NO_NUMBA: nothing is compiled")
+    import numpy as np
+
+    import simulator
+    from backend.usecases.fusion import _detect_events, warm_up
+    from fusion.conversion import gps_sample_index
+    from fusion.pipeline import fuse, fuse_segment
+    from fusion.samples import Samples
+    from fusion.stream import LiveFuser
+
+    warm_up()
+    before = jit.compiled_signatures()
+    for scenario in ("car-figure8", "aircraft"):
+        sim = simulator.simulate(scenario, seed=3, duration_scale=0.05)
+        segments = [s for s in sim.segments if s.n_records > 0]
+        fused = [fuse_segment(seg, calibration=None) for seg in segments]
+        _detect_events(segments, fused)
+        seg = max(segments, key=lambda s: s.n_records)
+        at = {int(k): j for j, k in enumerate(gps_sample_index(seg)) if k >= 0}
+        live = LiveFuser(board_serial=seg.board_serial, rate_hz=seg.rate_hz, start_utc_ms=seg.start_utc_ms)
+        t = seg.t_s()
+        for a in range(0, min(seg.n_records, 2000), 250):  # as the live worker feeds it, block by block
+            b = min(a + 250, seg.n_records)
+            live.push_columns(t[a:b], seg.sensors[a:b], [seg.gps[at[k]] if k in at else None for k in range(a, b)])
+    one = Samples(t_s=np.zeros(1), gyro_rps=np.zeros((1, 3)), acc_mps2=np.array([[0.0, 0.0, 9.80665]]))
+    fuse(one)
+    fuse(one, smooth=False)
+    after = jit.compiled_signatures()
+    added = {name: after[name] - before.get(name, set()) for name in after}
+    assert not {name: sigs for name, sigs in added.items() if sigs}
