@@ -4,7 +4,8 @@ Data: a synthetic tumbling board (gyro, accelerometer, magnetometer, pressure) a
 recording (81,000 records) and a 1 h 100 Hz one (360,000). Compile time is measured in a fresh
 numba cache and reported apart, beside vqf's own first call in a new process (vqf ships compiled
 C++, so it has none to pay). vqf and imufusion run on the same arrays.
-Run: .venv/bin/python benchmarks/fusion_speed.py
+Run: .venv/bin/python benchmarks/fusion_speed.py [--cpu]
+(--cpu: the table by CPU time of this process, for a loaded machine; the compile lines stay wall.)
 """
 
 from __future__ import annotations
@@ -35,12 +36,15 @@ def recording(n: int, rate_hz: float, seed: int = 1):
     return t, w, acc, mag, pressure
 
 
+CLOCK = time.perf_counter  # --cpu: time.process_time, what each run cost this process whatever else ran
+
+
 def best_of(fn, repeat=3):
     best = float("inf")
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, CLOCK() - t0)
     return best
 
 
@@ -65,6 +69,9 @@ def kernel(t, w, acc, mag):
 
 
 def main() -> None:
+    global CLOCK
+    if "--cpu" in sys.argv:  # on a loaded machine the wall clock measures the load; vqf runs in this process too
+        CLOCK = time.process_time
     from fusion import jit
 
     t0 = time.perf_counter()
@@ -113,6 +120,7 @@ def main() -> None:
     print(f"later runs (cache filled, new process, import + first call): {cached_s:.1f} s")
     print(f"vqf, new process, import + first call (online and offline): {vqf_first_s:.2f} s")
     print(f"load average: {' '.join(f'{v:.1f}' for v in os.getloadavg())}")
+    print(f"table clock: {'CPU time of this process' if CLOCK is time.process_time else 'wall'} (best of the runs)")
     print()
     print(
         "| data | samples | filter kernel | estimate() forward | estimate() batch (2 passes + RTS) | full fuse() | vqf 6D batch | vqf 9D batch | offlineVQF 9D | imufusion 6D |"
