@@ -174,6 +174,7 @@ def register(app: typer.Typer) -> None:
         """Serve the dashboard, the API (OpenAPI at /docs) and the 3D view on one port."""
         from backend.app import create_app
         from backend.exits import EXIT_IO, fail
+        from backend.usecases.fusion import warm_live_in_background
 
         settings = settings_from(
             data_dir,
@@ -197,6 +198,7 @@ def register(app: typer.Typer) -> None:
             sock.close()
             raise fail(f"cannot open the data directory {settings.data_dir}: {exc}", EXIT_IO) from None
         pool = WorkerPool(settings.data_dir, workers).start()
+        warm_live_in_background()  # the live path's compiled code loaded before a board streams
         typer.echo(f"mrec: data in {settings.data_dir}; {workers} worker(s)", err=True)
         typer.echo(f"mrec: dashboard at http://{settings.host}:{settings.port}/  (API docs at /docs)", err=True)
         if not _has_users(application):

@@ -8,6 +8,8 @@ parsed for its report and its boards resolved once, at intake.
 
 from __future__ import annotations
 
+import logging
+import threading
 import time
 from collections.abc import Callable
 
@@ -20,6 +22,7 @@ from backend.usecases.context import App
 from ingest import record_counter
 
 REPORT_EVERY_S = 0.2
+log = logging.getLogger(__name__)
 
 
 def claim_job(app: App, actor: Actor, owner: str) -> dict | None:
@@ -95,20 +98,40 @@ def warm_up() -> float:
         )
     )
     viterbi(np.zeros((2, 2)), 1.0)  # event detection's motion states (transport.motion), after every fuse
-    _warm_live()
+    warm_live()
     nearest_place(30.5, 114.3)  # the gazetteer's table loads once per process (seconds)
     return time.monotonic() - t0
 
 
-def _warm_live() -> None:
+def warm_live() -> None:
     """The live path's compiled conversion and forward filter (fusion.live_kernel, numba's cache
-    on disk): compiled here once, no live stream waits for the compiler."""
+    on disk): compiled here once, no live stream waits for the compiler. `mrec serve` runs it in
+    the background at its start (`warm_live_in_background`): the API process loads the cache
+    before the first board streams, not when it does."""
     import numpy as np
 
     from fusion.stream import LiveFuser
     from ingest.records import SENSOR_DTYPE
 
     LiveFuser(board_serial=0, rate_hz=100.0).push_many(np.array([0.0, 0.01]), np.zeros(2, SENSOR_DTYPE), [None, None])
+
+
+def warm_live_in_background() -> threading.Thread:
+    """warm_live in a daemon thread (a stream that starts meanwhile waits only for the rest of
+    it, on numba's compile lock); the thread, started."""
+
+    def run() -> None:
+        t0 = time.monotonic()
+        try:
+            warm_live()
+        except Exception:  # a failed warm-up only costs the first stream its wait
+            log.exception("live path warm-up failed")
+            return
+        log.info("live path warmed up in %.1f s", time.monotonic() - t0)
+
+    thread = threading.Thread(target=run, name="mrec-warm-live", daemon=True)
+    thread.start()
+    return thread
 
 
 class _Progress:

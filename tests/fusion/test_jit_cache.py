@@ -40,10 +40,10 @@ def test_the_warm_up_compiles_the_live_conversion():
     """`make install` and a worker's start run warm_up: the live kernel must be among what it compiles."""
     if not jit.NUMBA_ENABLED:
         pytest.skip("MREC_NO_NUMBA: nothing is compiled")
-    from backend.usecases.fusion import _warm_live
+    from backend.usecases.fusion import warm_live
     from fusion.live_kernel import counts_to_si
 
-    _warm_live()
+    warm_live()
     assert counts_to_si.signatures  # compiled (or loaded from the cache) for the live records
 
 
@@ -75,7 +75,7 @@ def test_one_sample_and_many_samples_use_one_compiled_signature(monkeypatch):
         pytest.skip("MREC_NO_NUMBA: nothing is compiled")
     import numpy as np
 
-    from backend.usecases.fusion import _warm_live
+    from backend.usecases.fusion import warm_live
     from fusion.attitude import forward_compact
     from fusion.estimation import estimate
 
@@ -90,7 +90,7 @@ def test_one_sample_and_many_samples_use_one_compiled_signature(monkeypatch):
         calls += _forward_compact_argument_types(monkeypatch, run(n, smooth_pass=False))
         calls += _forward_compact_argument_types(monkeypatch, run(n, smooth_pass=False, mag_reference=reference))
     calls += _forward_compact_argument_types(monkeypatch, run(1, mag_reference=reference))  # batch asked, one sample
-    calls += _forward_compact_argument_types(monkeypatch, _warm_live)
+    calls += _forward_compact_argument_types(monkeypatch, warm_live)
     assert len(calls) == 8
     assert len(set(calls)) == 1, set(calls)
     assert all(not getattr(ty, "readonly", False) for ty in calls[0])
@@ -134,3 +134,18 @@ def test_after_the_warm_up_a_dump_and_a_live_stream_compile_nothing():
     after = jit.compiled_signatures()
     added = {name: after[name] - before.get(name, set()) for name in after}
     assert not {name: sigs for name, sigs in added.items() if sigs}
+
+
+def test_the_live_warm_up_runs_in_the_background_and_finishes():
+    """`mrec serve` starts it so that the first live stream finds the filter loaded."""
+    from backend.usecases.fusion import warm_live_in_background
+
+    thread = warm_live_in_background()
+    assert thread.daemon
+    thread.join(timeout=600)  # a guard against a hang only
+    assert not thread.is_alive()
+    if jit.NUMBA_ENABLED:
+        from fusion.attitude import forward_compact
+        from fusion.live_kernel import counts_to_si
+
+        assert counts_to_si.signatures and forward_compact.signatures
