@@ -36,7 +36,7 @@ demo: $(STAMP)
 	$(BIN)/mrec demo
 
 test: $(STAMP) browser lint
-	$(BIN)/python -m pytest -q -n 3 --dist loadfile --durations=30
+	$(BIN)/python -m pytest -q -n 3 --dist loadgroup --no-loadscope-reorder --durations=30
 
 # ruff's lint and format check (pyproject.toml [tool.ruff]); `make format` rewrites in place
 lint: $(STAMP)

@@ -14,7 +14,9 @@ settings.register_profile("fuzz", max_examples=20_000, deadline=None, suppress_h
 settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "dev"))
 
 
-pytest_plugins = ["process_guard"]  # the run fails if a test leaves a child process alive
+# process_guard: the run fails if a test leaves a child process alive; xdist_schedule: how
+# `make test` spreads the tests over its pytest-xdist workers
+pytest_plugins = ["process_guard", "xdist_schedule"]
 
 
 # One Chromium for the whole run: Playwright's sync API allows a single running instance per
