@@ -42,12 +42,13 @@ def ws(server):
 
 
 @pytest.fixture(scope="session", autouse=True)
-def compiled_streaming_filter():
-    """The streaming filter compiled (or loaded from numba's cache) once, before any live test
-    waits for a record: in a fresh clone the first compile takes minutes on a loaded machine,
-    which no condition a live test waits on should have to absorb (issue 15 item 17)."""
-    from fusion.stream import StreamingFusion
+def compiled_live_fuser():
+    """The live path's compiled code (fusion.live_kernel's conversion, ChunkedFusion's forward
+    filter) loaded once, before any live test waits for a record: `make install`'s warm_up
+    compiled it into numba's cache (the same call), so this only loads it (0.7 s of CPU). It
+    used to compile StreamingFusion's per-sample `filter_step`, which no live session runs and
+    warm_up does not compile: 41.9 s of CPU after warm_up, the 100-121 s setup of the first live
+    test in the clean-clone CI (tests/fusion/test_stream.py, which tests it, compiles it now)."""
+    from backend.usecases.fusion import _warm_live
 
-    f = StreamingFusion.for_board(100.0)
-    f.update(0.0, [0.0, 0.0, 0.0], [0.0, 0.0, 9.81])
-    f.update(0.01, [0.0, 0.0, 0.0], [0.0, 0.0, 9.81])
+    _warm_live()
