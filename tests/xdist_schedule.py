@@ -40,6 +40,7 @@ SLOW_FIRST = (
     "tests/frontend/test_dashboard.py",
     "tests/live/test_calibration_wizard.py::test_a_turn_about_the_wrong_axis_is_not_counted",
     "tests/fusion/test_chunked.py",
+    "tests/fusion/test_stream.py",  # compiles StreamingFusion's filter_step (42 s of CPU; only it and test_live_heading run it)
 )
 
 
