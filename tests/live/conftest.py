@@ -49,6 +49,6 @@ def compiled_live_fuser():
     used to compile StreamingFusion's per-sample `filter_step`, which no live session runs and
     warm_up does not compile: 41.9 s of CPU after warm_up, the 100-121 s setup of the first live
     test in the clean-clone CI (tests/fusion/test_stream.py, which tests it, compiles it now)."""
-    from backend.usecases.fusion import _warm_live
+    from backend.usecases.fusion import warm_live
 
-    _warm_live()
+    warm_live()
