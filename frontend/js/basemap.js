@@ -3,8 +3,9 @@
 // points) from FINE_ZOOM on, cut to the view and its surroundings, so the map projects and
 // draws only what can be seen. Both scales come from the same maintained package (world-atlas,
 // vendored by frontend/vendor/basemap/vendor.py), generalised by Natural Earth for those scales.
-// The files are fetched, parsed and cut in a Web Worker (js/basemap_worker.js): the page's main
-// thread receives only the view's part.
+// The 1:50m level is cut at build time into 15-degree tiles (vendor/basemap/cut_tiles.mjs), so a
+// view reads only the tiles around it. The files are fetched, parsed and cut in a Web Worker
+// (js/basemap_worker.js): the page's main thread receives only the view's part.
 
 /**
  * @typedef {import("./basemap_cut.js").Box} Box

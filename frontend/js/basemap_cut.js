@@ -12,9 +12,12 @@ import { clipPolygon, clipPolyline } from "../vendor/lineclip/index.js";
  * @typedef {{west: number, south: number, east: number, north: number}} Box  degrees
  * @typedef {{rings: Ring[], box: Box}} LandPart  a polygon: its outer ring, then its holes
  * @typedef {{points: Ring, box: Box}} BorderPart  a line
- * @typedef {{level: string, land: LandPart[], borders: BorderPart[], points: number}} Level
+ * @typedef {{level: string, land: LandPart[], coast?: BorderPart[], borders: BorderPart[], points: number}} Level
+ *   coast: the coastline as lines where the land was cut into tiles (a tile's edge is no coast);
+ *   without it the land's outline is the coast
  * @typedef {[number, number, number, string, string]} Place  [lon_deg, lat_deg, population, name, country]
- * @typedef {{level: string, box: Box | null, land: Ring[][], borders: Ring[], places: Place[], points: number}} Cut
+ * @typedef {{level: string, box: Box | null, land: Ring[][], coast: Ring[] | null, borders: Ring[], places: Place[], points: number}} Cut
+ * @typedef {{tile_deg: number, tiles: Record<string, number>}} TileIndex  tile "<west>_<south>" -> its points
  */
 
 /**
@@ -95,14 +98,35 @@ export function cutLevel(lv, box, places, minPopulation = 0) {
     land.push(rings);
     points += rings.reduce((n, r) => n + r.length, 0);
   }
-  for (const part of lv.borders) {
-    for (const pts of box ? cutLine(part, box) : [part.points]) {
-      borders.push(pts);
-      points += pts.length;
+  const lines = (parts, into) => {
+    for (const part of parts) {
+      for (const pts of box ? cutLine(part, box) : [part.points]) {
+        into.push(pts);
+        points += pts.length;
+      }
     }
-  }
+  };
+  const coast = lv.coast ? [] : null;
+  if (lv.coast) lines(lv.coast, coast);
+  lines(lv.borders, borders);
   const inBox = box
     ? places.filter(([lon, lat]) => lon >= box.west && lon <= box.east && lat >= box.south && lat <= box.north)
     : places.filter((p) => p[2] >= minPopulation);
-  return { level: lv.level, box, land, borders, places: inBox, points };
+  return { level: lv.level, box, land, coast, borders, places: inBox, points };
+}
+
+/**
+ * The tiles of a tiled level (vendor/basemap/cut_tiles.mjs) that overlap `box` and hold
+ * anything, by name. @param {TileIndex} index @param {Box} box @returns {string[]}
+ */
+export function tilesIn(index, box) {
+  const d = index.tile_deg;
+  const names = [];
+  for (let west = -180; west < 180; west += d) {
+    for (let south = -90; south < 90; south += d) {
+      const name = `${west}_${south}`;
+      if (name in index.tiles && overlaps({ west, south, east: west + d, north: south + d }, box)) names.push(name);
+    }
+  }
+  return names;
 }

@@ -92,9 +92,9 @@ export class TripMap {
     /** @type {Map<number, any>} */
     this.eventMarkers = new Map();
     this.selected = null;
-    /** @type {{level: string, box: any, land: any, borders: any, places: any[], points: number} | null} what is drawn */
+    /** @type {{level: string, box: any, land: any, coast: any, borders: any, places: any[], points: number} | null} what is drawn */
     this.basemap = null;
-    /** @type {{land: any, borders: any, places: any[], points: number} | null} the coarse world, drawn once and kept */
+    /** @type {{land: any, coast: any, borders: any, places: any[], points: number} | null} the coarse world, drawn once and kept */
     this.coarseLayers = null;
     this._basemapGeneration = 0;
     this.ready = false; // drawBasemap was called
@@ -152,19 +152,13 @@ export class TripMap {
     if (!drawn || this.disposed || generation !== this._basemapGeneration) return;
     if (!fine) this.coarseLayers = drawn;
     if (shown && shown.land !== drawn.land) {
-      if (shown.level === "coarse") {
-        shown.land.remove();
-        shown.borders.remove();
-      } else {
-        shown.land.clearLayers().remove();
-        shown.borders.clearLayers().remove();
+      for (const layer of [shown.land, shown.coast, shown.borders]) {
+        if (shown.level !== "coarse") layer.clearLayers(); // the coarse world is kept for the next zoom out
+        layer.remove();
       }
     }
-    if (!this.map.hasLayer(drawn.land)) {
-      drawn.land.addTo(this.map);
-      drawn.borders.addTo(this.map);
-    }
-    this.basemap = { level, box, land: drawn.land, borders: drawn.borders, places: drawn.places, points: drawn.points };
+    if (!this.map.hasLayer(drawn.land)) for (const layer of [drawn.land, drawn.coast, drawn.borders]) layer.addTo(this.map);
+    this.basemap = { level, box, ...drawn };
     this.overlay.bringToFront?.();
     this.drawPlaces();
     performance.mark(`mrec:trip-basemap-${level}`);
@@ -179,11 +173,16 @@ export class TripMap {
    */
   async buildLayers(cut, generation) {
     const common = { renderer: this.baseRenderer, interactive: false };
-    // the land's outline is the coastline: one layer, not a second copy of its points
-    const land = L.geoJSON(null, { ...common, style: { color: COAST, weight: 1, fill: true, fillColor: LAND, fillOpacity: 1 } });
+    // Untiled (the coarse world), the land's outline is the coastline: one layer, not a second
+    // copy of its points. Tiled (the fine level), the coastline comes as lines, so no tile's edge
+    // is stroked as coast, and the land is filled only.
+    const outlined = !cut.coast;
+    const land = L.geoJSON(null, { ...common, style: { stroke: outlined, color: COAST, weight: 1, fill: true, fillColor: LAND, fillOpacity: 1 } });
+    const coast = L.geoJSON(null, { ...common, style: { color: COAST, weight: 1, fill: false } });
     const borders = L.geoJSON(null, { ...common, style: { color: BORDER, weight: 0.8, dashArray: "4 3", fill: false } });
     const parts = [
       ...cut.land.map((rings) => [land, { type: "Polygon", coordinates: rings }, rings.reduce((n, r) => n + r.length, 0)]),
+      ...(cut.coast ?? []).map((line) => [coast, { type: "LineString", coordinates: line }, line.length]),
       ...cut.borders.map((line) => [borders, { type: "LineString", coordinates: line }, line.length]),
     ];
     let points = 0;
@@ -196,7 +195,7 @@ export class TripMap {
         if (this.disposed || generation !== this._basemapGeneration) return null;
       }
     }
-    return { land, borders, places: cut.places, points: cut.points };
+    return { land, coast, borders, places: cut.places, points: cut.points };
   }
 
   /** Label the largest places in view that do not overlap (about one per 150 x 24 px). */

@@ -7,11 +7,15 @@ backend/api/static.py). Measured with Chrome's own network events, on a real ser
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import pytest
-from frontend_testkit import upload, wait_job
+from frontend_testkit import upload, wait_job, wait_until
 
 pytestmark = pytest.mark.browser
 
+TILES = Path(__file__).resolve().parents[2] / "frontend" / "vendor" / "basemap" / "cut"
 TRIP_DRAWN = "() => !!(window.mrec && window.mrec.trip && window.mrec.trip.map.basemap)"
 
 
@@ -54,6 +58,19 @@ def worker_fetches(worker) -> list[tuple[str, int]]:
     ]
 
 
+def tiles_overlapping(box: dict) -> list[str]:
+    """The fine level's tiles (vendor/basemap/cut_tiles.mjs) that overlap a cut box and hold
+    anything, from the vendored index: what the worker must fetch for that view."""
+    index = json.loads((TILES / "index.json").read_text())
+    d = index["tile_deg"]
+    return [
+        name
+        for name in index["tiles"]
+        for west, south in [map(int, name.split("_"))]
+        if west <= box["east"] and west + d >= box["west"] and south <= box["north"] and south + d >= box["south"]
+    ]
+
+
 @pytest.fixture
 def trip_dump(server, client, worker, dump_image) -> int:
     body = upload(client, dump_image)
@@ -74,10 +91,16 @@ def test_the_trip_page_loads_only_its_code_and_a_second_visit_fetches_no_static_
     scripts = [u for u in loaded if u.endswith(".js")]
     assert scripts and all("/r/" in u for u in scripts), scripts
     # the basemap's worker (its requests are its own, not the page's: read its resource timeline)
-    # fetched the level the trip's zoom needs (1:50m) and the places, once each; the 1:110m world not at all
+    # fetched the level the trip's zoom needs (1:50m): the tiles index and, once each, the tiles
+    # (places in them) that overlap the view's cut, nothing else; no whole-world file at all
     (worker,) = rp.page.workers
     assert "/r/" in worker.url and worker.url.endswith("/js/basemap_worker.js"), worker.url
-    assert sorted(u.rsplit("/", 1)[-1] for u, _ in worker_fetches(worker)) == ["countries-50m.json", "places.json"]
+    box = rp.page.evaluate("() => window.mrec.trip.map.basemap.box")
+    basemap_files = sorted(u.split("/vendor/basemap/", 1)[1] for u, _ in worker_fetches(worker))
+    expected = sorted(["cut/index.json", *(f"cut/{name}.json" for name in tiles_overlapping(box))])
+    assert basemap_files == expected, basemap_files
+    assert 1 <= len(basemap_files) - 1 <= 12, basemap_files  # a view's few tiles, not the world's 233
+    assert sum(size for _, size in worker_fetches(worker)) < 600_000  # the whole 1:50m world and its places: 1.2 MB
 
     # a second visit in the same browser: only the page itself (1.6 kB, `no-cache`: asked for again,
     # a 304 where the browser revalidates) comes from the server; no script, style or basemap
@@ -90,7 +113,29 @@ def test_the_trip_page_loads_only_its_code_and_a_second_visit_fetches_no_static_
     assert any(r["from_cache"] and r["url"].endswith("/js/trip.js") for r in again.responses)
     # the worker's files too come from the cache: nothing transferred
     (worker,) = page.workers
-    assert [size for _, size in worker_fetches(worker)] == [0, 0], worker_fetches(worker)
+    sizes = [size for _, size in worker_fetches(worker)]
+    assert len(sizes) == len(basemap_files) and set(sizes) == {0}, worker_fetches(worker)
+    assert rp.errors == []
+
+
+def test_the_trip_pages_code_loads_while_the_session_is_asked(server, trip_dump, make_page):
+    """The shell starts loading the first page's module (trip.js, and Leaflet under it) beside
+    the session's question, not after its answer: the session's answer is held until trip.js
+    and Leaflet have been requested (without the preload they never would be: the test would
+    time out), then the page draws as usual."""
+    rp = make_page(1280, 900)
+    held, requested = [], []
+    rp.page.route("**/api/session", lambda route: held.append(route))
+    rp.page.on("request", lambda r: requested.append(r.url))
+    rp.page.goto(f"{server.url}/#/dumps/{trip_dump}/trip", wait_until="commit")
+    wait_until(
+        lambda: held and any(u.endswith("/js/trip.js") for u in requested) and any("leaflet" in u for u in requested),
+        "trip.js and Leaflet requested while the session's answer is held",
+        rp.page,
+    )
+    assert len(held) == 1 and not rp.page.evaluate("() => !!(window.mrec && window.mrec.trip)")
+    held[0].continue_()  # the session's answer, now
+    rp.page.wait_for_function(TRIP_DRAWN)
     assert rp.errors == []
 
 

@@ -52,9 +52,12 @@ def test_the_map_draws_the_basemap_and_every_leg_offline(site, make_page, output
     box, places = drawn["box"], drawn["places"]
     assert places and all(box["west"] <= p[0] <= box["east"] and box["south"] <= p[1] <= box["north"] for p in places)
     assert [p[2] for p in places] == sorted((p[2] for p in places), reverse=True)
-    # only the level this zoom needs was fetched (1:50m), and by the basemap's worker, not the page
-    assert any(u.endswith("/countries-50m.json") for u in requested), requested
-    assert not any(u.endswith("/countries-110m.json") for u in requested), requested
+    # only the level this zoom needs was fetched (1:50m, its tiles around the view: never the
+    # whole world's file), and by the basemap's worker, not the page
+    assert any("/vendor/basemap/cut/" in u for u in requested), requested
+    assert not any(u.endswith(("/countries-50m.json", "/countries-110m.json", "/places.json")) for u in requested), (
+        requested
+    )
     assert [w.url.rsplit("/", 1)[-1] for w in page.workers] == ["basemap_worker.js"]
     on_page = page.evaluate("() => performance.getEntriesByType('resource').map((e) => e.name)")
     assert not any("/vendor/basemap/" in u for u in on_page), on_page
