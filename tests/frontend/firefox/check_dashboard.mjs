@@ -4,23 +4,14 @@
 // Usage: node check_dashboard.mjs BASE_URL RECORDING_ID SCREENSHOT_DIR [SIGN_IN_URL]
 // (SIGN_IN_URL: a one-time sign-in link, visited first so the pages are signed in)
 import puppeteer from "puppeteer-core";
+import { FIREFOX_PREFS } from "./firefox_prefs.mjs";
 
 const [base, recordingId, shots, signIn] = process.argv.slice(2);
 const browser = await puppeteer.launch({
   browser: "firefox",
   executablePath: "/usr/bin/firefox-esr",
   headless: true,
-  // Firefox's own background traffic (updates, telemetry, safe browsing) stays off
-  extraPrefsFirefox: {
-    "network.proxy.type": 0,
-    "app.update.enabled": false,
-    "browser.safebrowsing.malware.enabled": false,
-    "browser.safebrowsing.phishing.enabled": false,
-    "datareporting.policy.dataSubmissionEnabled": false,
-    "toolkit.telemetry.enabled": false,
-    "network.captive-portal-service.enabled": false,
-    "network.connectivity-service.enabled": false,
-  },
+  extraPrefsFirefox: FIREFOX_PREFS,
 });
 const result = { errors: [], error_steps: [], outside: [] };
 let step = "sign-in"; // which step of the walk each error was reported in (result.error_steps)
