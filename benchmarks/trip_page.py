@@ -15,12 +15,18 @@ With --profile, one more cold visit runs under V8's sampling profiler (CDP `Prof
 Chrome's per-kind metrics (`Performance.getMetrics`: script, layout, style), and the CPU to usable
 is printed by where it went: by file and function (self time), and script / layout / style.
 
-    .venv/bin/python benchmarks/trip_page.py [--scale 1.0] [--rounds 5] [--profile]
+With --frontend NAME=DIR (repeatable), the trip is uploaded and fused once and each frontend (a
+copy of another commit's frontend/, e.g. from `git archive`) is served by its own server on the
+same data and visited in alternating rounds, so the load drifts over all of them alike: a
+before/after at the same load, on the same trip.
+
+    .venv/bin/python benchmarks/trip_page.py [--scale 1.0] [--rounds 5] [--profile] [--frontend NAME=DIR ...]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import statistics
@@ -246,7 +252,15 @@ def main() -> None:
     )
     ap.add_argument("--rounds", type=int, default=5, help="cold and warm visits, each")
     ap.add_argument("--profile", action="store_true", help="and one cold visit under the profiler")
+    ap.add_argument(
+        "--frontend",
+        action="append",
+        default=[],
+        metavar="NAME=DIR",
+        help="a frontend to visit (repeatable; default: this checkout's, as 'this')",
+    )
     args = ap.parse_args()
+    frontends = dict(f.split("=", 1) for f in args.frontend) or {"this": str(REPO / "frontend")}
     out: dict[str, object] = {"scenario": "storage-box", "duration_scale": args.scale}
     image = simulate("storage-box", seed=1, duration_scale=args.scale).image()
     with tempfile.TemporaryDirectory() as tmp:
@@ -278,24 +292,34 @@ def main() -> None:
                     detect_ms_in_worker=trip["detect_ms"],
                 )
                 chromium, flags = chromium_flags()
-                with sync_playwright() as pw:
+                with contextlib.ExitStack() as servers, sync_playwright() as pw:
+                    served = {
+                        name: servers.enter_context(
+                            ServerThread(load_settings(Path(tmp), lease_s=30.0, frontend_dir=str(Path(d).resolve())))
+                        )
+                        for name, d in frontends.items()
+                    }
                     browser = pw.chromium.launch(executable_path=chromium, headless=True, args=flags)
-                    visits = {"cold": [], "warm": []}
+                    visits = {name: {"cold": [], "warm": []} for name in served}
                     for _ in range(args.rounds):
-                        # cold: a fresh context (empty cache); warm: a second page in the same context
-                        context = browser.new_context(viewport={"width": 1280, "height": 900})
-                        context.add_cookies(srv.browser_cookies())
-                        for kind in ("cold", "warm"):
-                            visits[kind].append(visit(context, f"{srv.url}/#/dumps/{dump_id}/trip"))
-                        context.close()
+                        for name, s in served.items():  # alternating: the load drifts over every frontend alike
+                            # cold: a fresh context (empty cache); warm: a second page in the same context
+                            context = browser.new_context(viewport={"width": 1280, "height": 900})
+                            context.add_cookies(s.browser_cookies())
+                            for kind in ("cold", "warm"):
+                                visits[name][kind].append(visit(context, f"{s.url}/#/dumps/{dump_id}/trip"))
+                            context.close()
                     if args.profile:
-                        context = browser.new_context(viewport={"width": 1280, "height": 900})
-                        context.add_cookies(srv.browser_cookies())
-                        out["profile_cold"] = profile_visit(context, f"{srv.url}/#/dumps/{dump_id}/trip")
-                        context.close()
+                        for name, s in served.items():
+                            context = browser.new_context(viewport={"width": 1280, "height": 900})
+                            context.add_cookies(s.browser_cookies())
+                            out.setdefault("profile_cold", {})[name] = profile_visit(
+                                context, f"{s.url}/#/dumps/{dump_id}/trip"
+                            )
+                            context.close()
                     browser.close()
-                for kind, rows in visits.items():
-                    out[kind] = summarise(rows)
+                for name, kinds in visits.items():
+                    out[name] = {kind: summarise(rows) for kind, rows in kinds.items()}
                 out["load_average_after"] = [round(x, 1) for x in os.getloadavg()]
         finally:
             worker.stop()
