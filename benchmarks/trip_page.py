@@ -49,23 +49,48 @@ from backend.settings import load_settings  # noqa: E402
 # a marker for every located event, and the verdict is drawn; then a click on the first event's
 # row is answered (the row and its map marker selected). The basemap is not part of it: it
 # loads beside and is timed on its own.
-DRAWN = """() => { const t = window.mrec && window.mrec.trip; return !!(t
+DRAWN = """() => { const t = window.mrec && window.mrec.trip; const ok = !!(t
   && document.querySelectorAll('#events-table tbody tr').length === t.data.events.length
   && document.querySelectorAll('.trip-map path.trip-leg').length
   && document.querySelectorAll('.trip-map .map-event .ev-mark').length === t.map.eventMarkers.size
-  && document.querySelector('[data-testid=verdict]')); }"""
+  && document.querySelector('[data-testid=verdict]'));
+  if (ok && window.__drawnMs == null) window.__drawnMs = performance.now(); return ok; }"""
 ANSWERED = """() => { const row = document.querySelector('#events-table tbody tr[data-event]');
-  return !row || (row.classList.contains('selected')
-    && !!document.querySelector(`.trip-map .map-event.selected [data-event="${row.dataset.event}"]`)); }"""
+  const ok = !row || (row.classList.contains('selected')
+    && !!document.querySelector(`.trip-map .map-event.selected [data-event="${row.dataset.event}"]`));
+  if (ok && window.__usableMs == null) window.__usableMs = performance.now(); return ok; }"""
 BASEMAP = "() => !!(window.mrec && window.mrec.trip && window.mrec.trip.map.basemap)"
 # the page's own marks, ms since navigation (js/app.js, js/trip.js, js/tripmap.js) and the document's
 MARKS = """() => { const nav = performance.getEntriesByType('navigation')[0];
   const out = {response_end: Math.round(nav.responseEnd), dom_content_loaded: Math.round(nav.domContentLoadedEventEnd)};
   for (const e of performance.getEntriesByType('mark')) if (e.name.startsWith('mrec:')) out[e.name.slice(5)] = Math.round(e.startTime);
+  out.drawn_seen = Math.round(window.__drawnMs); out.clicked = Math.round(window.__clickMs); out.usable = Math.round(window.__usableMs);
   return out; }"""
+# The phases to usable, each from one mark to the next (ms since navigation, MARKS): navigation
+# to the shell's modules evaluated, to the session's answer, to trip.js and its imports (Leaflet)
+# fetched and evaluated, to the trip's view mounted, to the trip API answered, to the page's HTML
+# in and the Leaflet map created (L.map and its first view force the new page's first style and
+# layout), to the trip's layers on the map, the time axis and the table drawn (synchronous), to
+# the drawn page seen by the benchmark's poll (the browser's style, layout and paint after the
+# task), and from the pointer's press on the first row to the click answered. Wall clock: on a
+# loaded machine each includes the wait for a core.
+PHASES = (
+    ("navigation -> shell start", None, "shell-start"),
+    ("shell start -> session answered", "shell-start", "session"),
+    ("session -> trip.js and Leaflet evaluated", "session", "trip-module"),
+    ("trip.js evaluated -> trip view mounted", "trip-module", "trip-mount"),
+    ("mounted -> trip API answered", "trip-mount", "trip-data"),
+    ("trip API -> the page's HTML and the Leaflet map created", "trip-data", "trip-map-created"),
+    ("map created -> the trip's layers on it", "trip-map-created", "trip-map"),
+    ("map -> time axis drawn", "trip-map", "trip-axis"),
+    ("axis -> event table drawn", "trip-axis", "trip-drawn"),
+    ("drawn -> seen drawn (style, layout, paint)", "trip-drawn", "drawn_seen"),
+    ("press on the first row -> answered (usable)", "clicked", "usable"),
+)
 
 COUNT_FRAMES = """(() => { window.__frames = 0; const raf = window.requestAnimationFrame.bind(window);
-  window.requestAnimationFrame = (cb) => { window.__frames++; return raf(cb); }; })();"""
+  window.requestAnimationFrame = (cb) => { window.__frames++; return raf(cb); };
+  addEventListener('pointerdown', () => { window.__clickMs ??= performance.now(); }, true); })();"""
 
 
 def chromium_flags() -> tuple[str, list[str]]:
@@ -110,11 +135,12 @@ def chromium_cpu_s() -> float:
     return sum(t for pid, (comm, _, t) in stats.items() if pid in mine and comm.startswith("chrom")) * tick_s
 
 
-def open_until_usable(page, url: str) -> None:
-    """Navigate, wait for the trip drawn (DRAWN), click the first event's row and wait for the
-    click's answer (ANSWERED)."""
+def open_until_usable(page, url: str, on_drawn=lambda: None) -> None:
+    """Navigate, wait for the trip drawn (DRAWN; then `on_drawn()`), click the first event's row
+    and wait for the click's answer (ANSWERED)."""
     page.goto(url)
     page.wait_for_function(DRAWN, timeout=120_000)
+    on_drawn()
     first = page.locator("#events-table tbody tr[data-event]").first
     if first.count():
         first.click()
@@ -145,7 +171,8 @@ def visit(context, url: str) -> dict:
     cdp.on("Network.loadingFinished", lambda e: net.__setitem__("bytes", net["bytes"] + e["encodedDataLength"]))
     cpu0 = chromium_cpu_s()
     t0 = time.perf_counter()
-    open_until_usable(page, url)
+    drawn: dict[str, float] = {}
+    open_until_usable(page, url, lambda: drawn.update(cpu_s=chromium_cpu_s() - cpu0))
     usable_s = time.perf_counter() - t0
     usable_task_s = task_s(cdp)
     usable_cpu_s = chromium_cpu_s() - cpu0
@@ -157,6 +184,9 @@ def visit(context, url: str) -> dict:
         "basemap_ms": round(basemap_s * 1000),
         "main_thread_ms_to_usable": round(usable_task_s * 1000),
         "main_thread_ms_to_basemap": round(task_s(cdp) * 1000),
+        # to drawn: without the benchmark's own wait between the page drawn and its click (Playwright's
+        # poll, locator and actionability checks: 1-3 s at load 12), in which the basemap is drawn
+        "chromium_cpu_ms_to_drawn": round(drawn["cpu_s"] * 1000),
         "chromium_cpu_ms_to_usable": round(usable_cpu_s * 1000),
         "chromium_cpu_ms_to_basemap": round(basemap_cpu_s * 1000),
         "marks_ms": page.evaluate(MARKS),
@@ -223,6 +253,20 @@ def profile_visit(context, url: str) -> dict:
     }
 
 
+def phases(rows: list[dict]) -> dict[str, int]:
+    """Each phase's median over the visits (PHASES), from the marks that every visit has."""
+    out = {}
+    for name, start, end in PHASES:
+        xs = [
+            r["marks_ms"][end] - (r["marks_ms"][start] if start else 0)
+            for r in rows
+            if r["marks_ms"].get(end) is not None and (start is None or r["marks_ms"].get(start) is not None)
+        ]
+        if xs:
+            out[name] = round(statistics.median(xs))
+    return out
+
+
 def summarise(rows: list[dict]) -> dict:
     """Median and range of each figure over the visits, the visits themselves beside."""
 
@@ -234,8 +278,10 @@ def summarise(rows: list[dict]) -> dict:
         "usable_ms": spread("usable_ms"),
         "basemap_ms": spread("basemap_ms"),
         "main_thread_ms_to_usable": spread("main_thread_ms_to_usable"),
+        "chromium_cpu_ms_to_drawn": spread("chromium_cpu_ms_to_drawn"),
         "chromium_cpu_ms_to_usable": spread("chromium_cpu_ms_to_usable"),
         "chromium_cpu_ms_to_basemap": spread("chromium_cpu_ms_to_basemap"),
+        "phases_ms_median": phases(rows),
         "load_average": [r["load_average"] for r in rows],
         "visits": rows,
     }

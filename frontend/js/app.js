@@ -43,7 +43,7 @@ export function registerRoute(pattern, mount, nav, title) {
  * loads the charts' or the 3D view's code, the fleet page no map (docs/frontend.md).
  * @param {() => Promise<{mount: Mount}>} load @returns {Mount}
  */
-const lazy = (load) => Object.assign((el, route, app) => load().then((m) => m.mount(el, route, app)), { preload: load });
+const lazy = (load) => (el, route, app) => load().then((m) => m.mount(el, route, app));
 
 registerRoute(/^\/$/, lazy(() => import("./fleet.js")), "fleet", "mrec");
 registerRoute(/^\/recordings\/(\d+)$/, lazy(() => import("./recording.js")), "fleet", "mrec · recording");
@@ -182,11 +182,6 @@ function showWho(me) {
     toSignIn();
   };
 }
-
-// The first page's module (the trip page's: Leaflet, the map, the table) loads and runs beside
-// the session's question, not after its answer; a failure to load shows when the page mounts.
-const firstPage = routes.find((r) => r.pattern.test(parseHash().path));
-/** @type {any} */ (firstPage?.mount).preload?.().catch(() => {});
 
 api.session().then(
   (me) => {

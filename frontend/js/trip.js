@@ -13,6 +13,8 @@ import { TripAxis } from "./triptime.js";
 import { EventTable, placeText } from "./eventtable.js";
 import { may } from "./roles.js";
 
+performance.mark("mrec:trip-module"); // trip.js and what it imports (Leaflet) evaluated; benchmarks/trip_page.py reads the marks
+
 /**
  * @typedef {import("./contract.js").Trip} Trip
  * @typedef {import("./contract.js").TripEvent} TripEvent
@@ -222,6 +224,7 @@ async function mountTrip(el, { match, params }, refresh) {
   let selected = null;
 
   const map = new TripMap(el.querySelector(".trip-map"), { onSelectEvent: select });
+  performance.mark("mrec:trip-map-created"); // L.map(): the new page's first style and layout, forced
   const axis = new TripAxis(el.querySelector(".trip-axis"), { onSelectEvent: select });
   const table = new EventTable(el.querySelector(".event-table"), {
     fleetId: trip.fleet_id,
@@ -245,6 +248,7 @@ async function mountTrip(el, { match, params }, refresh) {
       .map((s, i) => ({ id: `stop-${i}`, lat: s.place.lat_deg, lon: s.place.lon_deg, title: `stop ${duration(s.duration_s)}${s.place.name ? ` · ${s.place.name}` : ""} · from ${utc(s.start_utc_ms)}` })),
     events: located.map(({ e, at }) => ({ id: e.id, kind: e.kind, severity: e.severity, lat: at[0], lon: at[1], title: `${eventTitle(e)} · ${placeText(e)}` })),
   });
+  performance.mark("mrec:trip-map");
   map.drawBasemap().catch((err) => console.error("basemap", err));
   axis.set({
     start_s,
@@ -255,6 +259,7 @@ async function mountTrip(el, { match, params }, refresh) {
     segments: trip.segments,
     events: trip.events.map((e) => ({ id: e.id, kind: e.kind, severity: e.severity, t_s: e.t_s, title: eventTitle(e) })),
   });
+  performance.mark("mrec:trip-axis");
   table.setEvents(trip.events);
   performance.mark("mrec:trip-drawn"); // the page is usable; benchmarks/trip_page.py reads it
 

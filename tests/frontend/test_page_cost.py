@@ -11,7 +11,7 @@ import json
 from pathlib import Path
 
 import pytest
-from frontend_testkit import upload, wait_job, wait_until
+from frontend_testkit import upload, wait_job
 
 pytestmark = pytest.mark.browser
 
@@ -115,27 +115,6 @@ def test_the_trip_page_loads_only_its_code_and_a_second_visit_fetches_no_static_
     (worker,) = page.workers
     sizes = [size for _, size in worker_fetches(worker)]
     assert len(sizes) == len(basemap_files) and set(sizes) == {0}, worker_fetches(worker)
-    assert rp.errors == []
-
-
-def test_the_trip_pages_code_loads_while_the_session_is_asked(server, trip_dump, make_page):
-    """The shell starts loading the first page's module (trip.js, and Leaflet under it) beside
-    the session's question, not after its answer: the session's answer is held until trip.js
-    and Leaflet have been requested (without the preload they never would be: the test would
-    time out), then the page draws as usual."""
-    rp = make_page(1280, 900)
-    held, requested = [], []
-    rp.page.route("**/api/session", lambda route: held.append(route))
-    rp.page.on("request", lambda r: requested.append(r.url))
-    rp.page.goto(f"{server.url}/#/dumps/{trip_dump}/trip", wait_until="commit")
-    wait_until(
-        lambda: held and any(u.endswith("/js/trip.js") for u in requested) and any("leaflet" in u for u in requested),
-        "trip.js and Leaflet requested while the session's answer is held",
-        rp.page,
-    )
-    assert len(held) == 1 and not rp.page.evaluate("() => !!(window.mrec && window.mrec.trip)")
-    held[0].continue_()  # the session's answer, now
-    rp.page.wait_for_function(TRIP_DRAWN)
     assert rp.errors == []
 
 
