@@ -85,7 +85,8 @@ export class TripMap {
     this.onSelectEvent = opts.onSelectEvent || (() => {});
     this.map = L.map(host, { zoomControl: true, attributionControl: true, worldCopyJump: true, preferCanvas: false });
     this.map.getContainer().style.background = WATER;
-    this.map.setView([20, 0], 2);
+    // No view yet: the first is the trip's (setTrip), so Leaflet lays the page out and resets its
+    // layers once, not for the world first and the trip after. Layers added before it wait for it.
     this.baseRenderer = L.canvas({ padding: 0.2 });
     this.overlay = L.featureGroup().addTo(this.map);
     this.placeLayer = L.layerGroup().addTo(this.map);
@@ -305,6 +306,7 @@ export class TripMap {
     const b = this.overlay.getBounds();
     // at once, not animated: the basemap's level is chosen from this view (drawBasemap)
     if (b.isValid()) this.map.fitBounds(b, { padding: [24, 24], maxZoom: 16, animate: false });
+    else this.map.setView([20, 0], 2); // nothing located: the world
   }
 
   /** Highlight one event's marker and bring it into view. @param {number | null} id */
