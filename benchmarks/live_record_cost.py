@@ -3,8 +3,10 @@
 The stages of backend/live (docs/live.md, "The data path") on the same 3000 records of a rocking,
 moving board at 100 Hz with 1 Hz fixes (tests/fusion/test_live_fuser.py makes them): the tick
 ledger, conversion and fusion (`LiveFuser.push_many`) a record at a time and in the batches the
-worker takes off its queue, the rows for browsers and their JSON (`SamplesMessage`, serialised once
-for every subscriber), and the recorder's columns for a chunk. CPU seconds (time.process_time), so
+worker takes off its queue (`LiveFuser.push_columns`, the worker's call), the rows for browsers and
+their JSON (serialised once for every subscriber: by the worker's `SamplesBatch`, one json.dumps a
+batch, beside the pydantic `SamplesMessage` with a model per row it replaced), and the recorder's
+columns for a chunk. CPU seconds (time.process_time), so
 other processes' load shows only through shared caches; the link's frame decoding and the SQLite
 commit are measured by benchmarks/serial_host_cost.py and benchmarks/service_cpu.py.
 Run: .venv/bin/python benchmarks/live_record_cost.py
@@ -24,8 +26,8 @@ sys.path.insert(0, str(ROOT / "tests" / "fusion"))
 
 import numpy as np  # noqa: E402
 
-from backend.live.messages import SamplesMessage  # noqa: E402
-from backend.live.stream import WIRE_FIELDS, _num  # noqa: E402
+from backend.live.messages import SamplesBatch, SamplesMessage  # noqa: E402
+from backend.live.stream import LiveStream  # noqa: E402
 from fusion.columns import FUSED_COLUMNS  # noqa: E402
 from fusion.stream import LiveFuser  # noqa: E402
 from ingest.record_counter import TickLedger  # noqa: E402
@@ -43,34 +45,46 @@ def _records():
     return sensors, fixes, (sensors["tick"] - sensors["tick"][0]) / RATE_HZ
 
 
-def _fused(sensors, fixes, t, batch: int) -> tuple[float, list[dict]]:
+def _fused(sensors, fixes, t, batch: int) -> tuple[float, list[dict[str, np.ndarray]]]:
+    """CPU per record of the worker's fusion call in batches of `batch`, and the batches' columns."""
     fuser = LiveFuser(board_serial=77, rate_hz=RATE_HZ, start_utc_ms=int(time.time() * 1000))
-    fuser.push_many(t[:1], sensors[:1], [fixes.get(0)])  # the compiled filter loaded before timing
-    rows, t0 = [], time.process_time()
+    fuser.push_columns(t[:1], sensors[:1], [fixes.get(0)])  # the compiled filter loaded before timing
+    batches, t0 = [], time.process_time()
     for a in range(1, N, batch):
         idx = list(range(a, min(N, a + batch)))
-        rows += fuser.push_many(t[idx], sensors[idx], [fixes.get(k) for k in idx])
-    return (time.process_time() - t0) / (N - 1), rows
+        batches.append(fuser.push_columns(t[idx], sensors[idx], [fixes.get(k) for k in idx]))
+    return (time.process_time() - t0) / (N - 1), batches
 
 
-def _wire(rows: list[dict], batch: int) -> float:
+def _pending(cols: dict[str, np.ndarray]) -> list[tuple]:
+    """The worker's pending tuples for a batch (tick, t_s, record, fix, rx_ms, gap_before)."""
+    return [(k, t, None, None, 1.78e12 + 10.0 * k, False) for k, t in enumerate(cols["t_s"].tolist())]
+
+
+def _wire(batches: list[dict[str, np.ndarray]], model: bool) -> float:
+    """CPU per record of the browsers' rows and their JSON: as the worker sends them (one
+    json.dumps a batch) or through the pydantic model (a LiveRow per row)."""
+    pendings = [_pending(c) for c in batches]
+    n = sum(len(p) for p in pendings)
     t0 = time.process_time()
-    for a in range(0, len(rows), batch):
-        wires = []
-        for row in rows[a : a + batch]:
-            w = {k: _num(row[k]) for k in WIRE_FIELDS}
-            w["tick"] = 0
-            wires.append(w)
-        SamplesMessage(session="s1", rows=wires).to_json()
-    return (time.process_time() - t0) / len(rows)
+    for cols, pending in zip(batches, pendings):
+        rows = LiveStream._wire_rows(cols, pending)
+        if model:
+            SamplesMessage(session="s1", rows=rows).to_json()
+        else:
+            SamplesBatch("s1", rows).to_json()
+    return (time.process_time() - t0) / n
 
 
-def _recorder_columns(rows: list[dict]) -> float:
+def _recorder_columns(batches: list[dict[str, np.ndarray]]) -> float:
+    """CPU per record of the recorder's chunk: the batches' columns concatenated (LiveRecorder)."""
     t0 = time.process_time()
-    for a in range(0, len(rows), 250):
-        chunk = rows[a : a + 250]
-        {name: np.array([r.get(name, np.nan) for r in chunk], dtype=np.float64) for name in FUSED_COLUMNS}
-    return (time.process_time() - t0) / len(rows)
+    n = 0
+    for a in range(0, len(batches), 250):
+        chunk = batches[a : a + 250]
+        {name: np.concatenate([c[name] for c in chunk]) for name in FUSED_COLUMNS if name in chunk[0]}
+        n += sum(len(c["t_s"]) for c in chunk)
+    return (time.process_time() - t0) / n
 
 
 def _best_us(f, calls: int) -> float:
@@ -134,16 +148,20 @@ def main() -> None:
     print("| stage | " + " | ".join(f"batch of {b}" for b in BATCHES) + " |")
     print("|---|" + "---:|" * len(BATCHES))
     fused = {b: _fused(sensors, fixes, t, b) for b in BATCHES}
-    rows = fused[1][1]
     blank = " |" * (len(BATCHES) - 1)
     print(f"| tick ledger | {1e6 * _ledger(sensors):.1f} µs |{blank}")
     print(
-        "| conversion + fusion (`LiveFuser.push_many`) | "
+        "| conversion + fusion (`LiveFuser.push_columns`) | "
         + " | ".join(f"{1e6 * fused[b][0]:.0f} µs" for b in BATCHES)
         + " |"
     )
-    print("| rows for browsers + JSON once | " + " | ".join(f"{1e6 * _wire(rows, b):.0f} µs" for b in BATCHES) + " |")
-    print(f"| recorder columns (chunks of 250) | {1e6 * _recorder_columns(rows):.1f} µs |{blank}")
+    for label, model in (("one json.dumps a batch, `SamplesBatch`", False), ("a pydantic model a row", True)):
+        print(
+            f"| rows for browsers + JSON once ({label}) | "
+            + " | ".join(f"{1e6 * _wire(fused[b][1], model):.1f} µs" for b in BATCHES)
+            + " |"
+        )
+    print(f"| recorder columns (chunks of 250 batches of 1) | {1e6 * _recorder_columns(fused[1][1]):.1f} µs |{blank}")
     print()
     print("\n".join(_steps_side_by_side(sensors)))
 

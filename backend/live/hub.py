@@ -13,7 +13,7 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from backend.live.messages import Message
+from backend.live.messages import Message, SamplesBatch
 
 SUBSCRIBER_QUEUE_LEN = 2000  # 20 s of records at 100 Hz
 
@@ -66,7 +66,7 @@ class Hub:
         with self._lock:
             return len(self._subs)
 
-    def publish(self, topic: str, message: Message) -> None:
+    def publish(self, topic: str, message: Message | SamplesBatch) -> None:
         """Thread-safe; never blocks the caller on a subscriber. Serialised once for all."""
         with self._lock:
             targets = [s for s in self._subs if s.topic in ("*", topic)]

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from typing import Annotated, ClassVar, Literal
 
+import pydantic_core
 from pydantic import BaseModel, ConfigDict, Field
 
 
@@ -164,6 +165,28 @@ class SamplesMessage(Message):
     session: str
     rows: list[LiveRow]
     replay: bool | None = Field(None, description="present (true) on the rows replayed to a socket that joins")
+
+
+class SamplesBatch:
+    """A samples message of the live worker: SamplesMessage's schema, its rows the wire dicts
+    `backend.live.stream` makes from a batch's fused columns (WIRE_FIELDS and `tick`, NaN already
+    null, `fix` / `gap_before` / `rx_ms` present only where they apply). It is serialised by one
+    call of pydantic-core's serialiser for the batch (the one the models use, without a LiveRow
+    model per row: building those was 37 % of the worker's time at 8 boards, and stdlib json's
+    float formatting costs twice the models', docs/benchmarks/live.md). The bytes decode to what
+    SamplesMessage(...).to_json() gives for the same rows (tests/live/test_live_messages.py)."""
+
+    __slots__ = ("session", "rows", "replay")
+
+    def __init__(self, session: str, rows: list[dict], replay: bool = False):
+        self.session, self.rows, self.replay = session, rows, replay
+
+    def to_json(self) -> str:
+        message: dict = {"type": "samples", "session": self.session, "rows": self.rows}
+        if self.replay:
+            message["replay"] = True
+        # a NaN or infinity is null, as the models write it (ser_json_inf_nan="null"), never invalid JSON
+        return pydantic_core.to_json(message, inf_nan_mode="null").decode()
 
 
 class FlashMessage(Message):

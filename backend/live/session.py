@@ -28,7 +28,7 @@ from backend.live.messages import (
     GpsStatus,
     LinkStats,
     LiveStatus,
-    SamplesMessage,
+    SamplesBatch,
     StatusMessage,
     ViewerLink,
 )
@@ -472,7 +472,7 @@ class LiveSession:
     def _flush_rows(self) -> None:
         if self._rows_out:
             rows, self._rows_out = self._rows_out, []
-            self._publish(self.id, SamplesMessage(session=self.id, rows=rows))
+            self._publish(self.id, SamplesBatch(self.id, rows))  # one json.dumps, no model per row
 
     # ----- flash download -------------------------------------------------------------
 

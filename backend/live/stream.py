@@ -41,6 +41,7 @@ WIRE_FIELDS = (
     "up_m",
     "gps_valid",
 )
+_WIRE_KEYS = ("tick", *WIRE_FIELDS)  # a wire row's keys in LiveRow's order
 
 
 class LiveStream:
@@ -129,16 +130,17 @@ class LiveStream:
 
     @staticmethod
     def _wire_rows(cols: dict[str, np.ndarray], pending: list[tuple]) -> list[dict]:
-        """The browsers' rows of a batch: WIRE_FIELDS (NaN and infinities as None), the tick, and
-        fix / rx_ms / gap_before where they apply (absent otherwise, as the page expects)."""
-        columns = []
-        for k in WIRE_FIELDS:
-            v = cols[k]
-            finite = np.isfinite(v)
-            columns.append(v.tolist() if finite.all() else np.where(finite, v, None).tolist())
-        wires = [dict(zip(WIRE_FIELDS, values)) for values in zip(*columns)]
-        for wire, (tick, _t, _rec, _gps, rx_ms, gap_before), fix in zip(wires, pending, cols["at_fix"].tolist()):
-            wire["tick"] = tick
+        """The browsers' rows of a batch: the tick and WIRE_FIELDS (NaN and infinities as None), and
+        fix / rx_ms / gap_before where they apply (absent otherwise, as the page expects). The
+        columns are stacked into one block so the finite test and the conversion to Python floats
+        are one numpy call each for the batch, not one per field (at the worker's batch of two
+        records, numpy's per-call cost was most of this function's)."""
+        block = np.stack([cols[k] for k in WIRE_FIELDS])  # (fields, rows)
+        finite = np.isfinite(block)
+        values = block.tolist() if finite.all() else np.where(finite, block, None).tolist()
+        ticks = [p[0] for p in pending]
+        wires = [dict(zip(_WIRE_KEYS, row)) for row in zip(ticks, *values)]
+        for wire, (_tick, _t, _rec, _gps, rx_ms, gap_before), fix in zip(wires, pending, cols["at_fix"].tolist()):
             if fix:
                 wire["fix"] = True
             if rx_ms is not None:

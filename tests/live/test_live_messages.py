@@ -67,3 +67,59 @@ def test_every_live_message_of_a_session_matches_the_schema(client, board, ws, o
         "`fix` is present (true) on fix rows only"
     )
     assert all("rx_ms" in r and "tick" in r for r in rows)
+
+
+def _batch_columns(n: int, rng) -> tuple[dict, list[tuple]]:
+    """A fused batch as the worker has it, with every case of the wire rows: NaN and infinities
+    (null on the wire), fixes, a gap, rows with and without rx_ms, large and tiny magnitudes."""
+    import numpy as np
+
+    from backend.live.stream import WIRE_FIELDS
+
+    cols = {k: rng.normal(0.0, 10.0 ** rng.integers(-6, 13), n) for k in WIRE_FIELDS}
+    cols["utc_ms"] = 1.781575290e12 + np.arange(n) * 10.0 + 0.25
+    cols["roll_deg"][::7] = np.nan
+    cols["airspeed_mps"][1::5] = np.inf
+    cols["alt_m"][2::9] = -np.inf
+    cols["lat_deg"][:] = np.nan  # a whole column unknown
+    cols["at_fix"] = np.arange(n) % 4 == 0
+    pending = [
+        (65530 + k, float(cols["t_s"][k]), None, None, None if k % 3 == 0 else 1.7e12 + k * 10.03, k == 2)
+        for k in range(n)
+    ]
+    return cols, pending
+
+
+@pytest.mark.parametrize("n", [1, 2, 13, 200])
+def test_a_samples_batch_decodes_to_what_the_model_gives(n, openapi):
+    """The worker writes its samples message from the batch's columns with one json.dumps, no
+    LiveRow model per row: the bytes must decode to exactly what SamplesMessage serialises for
+    the same rows, and validate against the published schema."""
+    import json
+
+    import numpy as np
+
+    from backend.live.messages import SamplesBatch, SamplesMessage
+    from backend.live.stream import LiveStream
+
+    cols, pending = _batch_columns(n, np.random.default_rng(n))
+    rows = LiveStream._wire_rows(cols, pending)
+    fast = SamplesBatch("s1", rows).to_json()
+    model = SamplesMessage(session="s1", rows=rows).to_json()
+    assert json.loads(fast) == json.loads(model)
+    _validator(openapi, "LiveMessage").validate(json.loads(fast))
+    replay = SamplesBatch("s1", rows, replay=True).to_json()
+    assert json.loads(replay) == json.loads(SamplesMessage(session="s1", rows=rows, replay=True).to_json())
+
+
+def test_a_nan_that_reaches_a_samples_batch_is_null_as_the_model_writes_it():
+    """Never the invalid JSON token NaN: a browser's JSON.parse would refuse the whole message."""
+    import json
+
+    from backend.live.messages import SamplesBatch, SamplesMessage
+    from backend.live.stream import WIRE_FIELDS
+
+    rows = [{"tick": 1, **dict.fromkeys(WIRE_FIELDS, 1.5), "t_s": float("nan"), "alt_m": float("inf")}]
+    text = SamplesBatch("s1", rows).to_json()
+    assert "NaN" not in text and "Infinity" not in text
+    assert json.loads(text) == json.loads(SamplesMessage(session="s1", rows=rows).to_json())
