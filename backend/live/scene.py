@@ -82,28 +82,47 @@ class LiveScene:
 
     def push(self, row: dict) -> None:
         """One fused row (the live wire form); cheap when nothing needs sending."""
+        self.push_rows([row])
+
+    def push_rows(self, rows: list[dict]) -> None:
+        """A worker pass's fused rows (the live wire form): each position joins the track, the pose
+        is the newest row with an attitude (the rows of a pass arrived together: an older one's
+        pose would be drawn only to be replaced). Cheap when nothing needs sending."""
+        if not rows:
+            return
         now = time.monotonic()
-        e, n, u = _f(row.get("east_m")), _f(row.get("north_m")), _f(row.get("up_m"))
-        if row.get("gps_valid") and math.isfinite(e) and math.isfinite(n):
-            point = (e, n, u if math.isfinite(u) else 0.0, _f(row.get("speed_mps")))
-            tail = self._pending[-1] if self._pending else self._last_point
-            if tail is None or point[:3] != tail[:3]:
-                self._pending.append(point)
-            self.position = np.array(point[:3])
+        newest = None
+        for row in rows:
+            if not row.get("gps_valid"):
+                continue
+            e, n, u = _f(row.get("east_m")), _f(row.get("north_m")), _f(row.get("up_m"))
+            if math.isfinite(e) and math.isfinite(n):
+                point = (e, n, u if math.isfinite(u) else 0.0, _f(row.get("speed_mps")))
+                tail = self._pending[-1] if self._pending else self._last_point
+                if tail is None or point[:3] != tail[:3]:
+                    self._pending.append(point)
+                newest = point
+        if newest is not None:
+            self.position = np.array(newest[:3])
         if now - self._last_pose >= 1.0 / POSE_HZ and self.watched():
-            self._last_pose = now
-            roll, pitch, heading = (_f(row.get(k)) for k in ("roll_deg", "pitch_deg", "heading_deg"))
-            if math.isfinite(roll) and math.isfinite(pitch):
-                rot = body_to_enu([roll], [pitch], [heading if math.isfinite(heading) else 0.0])[0]
-                x, y, z, w = rot.as_quat()
-                self.wxyz = np.array([w, x, y, z])
-                with self.server.atomic():
-                    self.vehicle.wxyz = self.wxyz
-                    self.vehicle.position = self.position
-                self.n_poses += 1
+            for row in reversed(rows):
+                roll, pitch, heading = (_f(row.get(k)) for k in ("roll_deg", "pitch_deg", "heading_deg"))
+                if math.isfinite(roll) and math.isfinite(pitch):
+                    self._last_pose = now
+                    self._pose(roll, pitch, heading)
+                    break
         if self._pending and now - self._last_piece >= TRACK_PIECE_S:
             self._last_piece = now
             self._add_piece()
+
+    def _pose(self, roll: float, pitch: float, heading: float) -> None:
+        rot = body_to_enu([roll], [pitch], [heading if math.isfinite(heading) else 0.0])[0]
+        x, y, z, w = rot.as_quat()
+        self.wxyz = np.array([w, x, y, z])
+        with self.server.atomic():
+            self.vehicle.wxyz = self.wxyz
+            self.vehicle.position = self.position
+        self.n_poses += 1
 
     def _add_piece(self) -> None:
         with self._lock:

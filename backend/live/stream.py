@@ -123,8 +123,7 @@ class LiveStream:
         while recent and wires[-1]["t_s"] - recent[0]["t_s"] > 60.0:
             recent.popleft()
         if self.viewer is not None:
-            for wire in wires:
-                self.viewer.push(wire)
+            self.viewer.push_rows(wires)
         self._store(cols, restamp=not decided)
         return len(pending)
 
