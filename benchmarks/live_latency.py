@@ -195,7 +195,11 @@ def run(n_boards: int, seconds: float, baud: int, warmup_s: float = 3.0) -> dict
         stop.set()
         boards.join(30)
         server.terminate()
-        server.wait(30)
+        try:
+            server.wait(30)
+        except subprocess.TimeoutExpired:  # a service stuck behind its queues (or numba compiling): the run is
+            server.kill()  # reported from what arrived, the sweep goes on (it stopped the whole sweep before)
+            server.wait(30)
     sent = json.load(open(sent_path))
     lat = []
     received = 0
