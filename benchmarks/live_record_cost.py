@@ -155,10 +155,16 @@ def main() -> None:
         + " | ".join(f"{1e6 * fused[b][0]:.0f} µs" for b in BATCHES)
         + " |"
     )
-    for label, model in (("one json.dumps a batch, `SamplesBatch`", False), ("a pydantic model a row", True)):
+    # the two serialisations alternated, best of 5 each (the machine's load falls on both)
+    wire = {b: {False: math.inf, True: math.inf} for b in BATCHES}
+    for _ in range(5):
+        for b in BATCHES:
+            for m in (False, True):
+                wire[b][m] = min(wire[b][m], _wire(fused[b][1], m))
+    for label, model in (("one serialiser call a batch, `SamplesBatch`", False), ("a pydantic model a row", True)):
         print(
             f"| rows for browsers + JSON once ({label}) | "
-            + " | ".join(f"{1e6 * _wire(fused[b][1], model):.1f} µs" for b in BATCHES)
+            + " | ".join(f"{1e6 * wire[b][model]:.1f} µs" for b in BATCHES)
             + " |"
         )
     print(f"| recorder columns (chunks of 250 batches of 1) | {1e6 * _recorder_columns(fused[1][1]):.1f} µs |{blank}")
