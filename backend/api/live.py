@@ -20,7 +20,7 @@ from pydantic import BaseModel, Field
 
 from backend.api.common import ERRORS, App, Caller, get_actor, get_application, until_first_returns
 from backend.errors import ServiceError
-from backend.live.messages import FlashStatus, LiveStatus, SamplesMessage, SessionsMessage
+from backend.live.messages import FlashStatus, LiveStatus, SamplesBatch, SessionsMessage
 from backend.live.session import RATE_MAX_HZ, RATE_MIN_HZ
 from backend.usecases import live
 
@@ -123,7 +123,9 @@ async def live_socket(ws: WebSocket) -> None:
         for s in sessions:
             rows = list(s.recent)
             if rows:
-                await ws.send_text(SamplesMessage(session=s.id, rows=rows, replay=True).to_json())
+                # the wire rows the worker sent, serialised as it does: 60 s at 100 Hz is 12 ms of the
+                # event loop's time, 59 ms through a model per row (docs/benchmarks/live.md)
+                await ws.send_text(SamplesBatch(s.id, rows, replay=True).to_json())
 
         async def drain_client() -> None:
             while True:

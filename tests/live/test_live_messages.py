@@ -123,3 +123,32 @@ def test_a_nan_that_reaches_a_samples_batch_is_null_as_the_model_writes_it():
     text = SamplesBatch("s1", rows).to_json()
     assert "NaN" not in text and "Infinity" not in text
     assert json.loads(text) == json.loads(SamplesMessage(session="s1", rows=rows).to_json())
+
+
+def test_a_socket_that_joins_mid_stream_gets_the_last_minute_as_one_replay(client, board, ws, server, openapi):
+    """The replay is the rows the first socket already had, in tick order, as one samples message
+    with `replay` true that validates against the schema; then the stream goes on without it."""
+    from live_testkit import WsCollector
+
+    live = _validator(openapi, "LiveMessage")
+    s = client.post("/api/live/sessions", json={"port": board.port_path}).json()
+    client.post(f"/api/live/sessions/{s['id']}/stream", json={"rate_hz": 50}).raise_for_status()
+    ws.wait_for(lambda m: len(ws.rows(s["id"])) >= 40, "40 rows on the first socket")
+    late = WsCollector(server.ws_url + "/api/live/ws", server.ws_headers)
+    try:
+        replays = late.wait_for(
+            lambda m: [x for x in m if x.get("type") == "samples" and x.get("replay")], "the replay message"
+        )
+        assert len(replays) == 1
+        replay = replays[0]
+        live.validate(replay)
+        ticks = [r["tick"] for r in replay["rows"]]
+        assert len(ticks) >= 40 and ticks == sorted(ticks)
+        seen = {r["tick"]: r for r in ws.rows(s["id"])}
+        assert all(seen[r["tick"]] == r for r in replay["rows"] if r["tick"] in seen), "the rows the stream sent"
+        late.wait_for(
+            lambda m: any(x.get("type") == "samples" and not x.get("replay") for x in m), "live rows after the replay"
+        )
+    finally:
+        late.close()
+    assert client.delete(f"/api/live/sessions/{s['id']}").status_code == 204
