@@ -434,3 +434,32 @@ def test_a_reply_reaches_its_waiter_after_the_records_read_before_it():
         + _sensor_frames([4])
     )
     assert order == [("events", [1, 2, 3]), ("reply", P.MsgType.ACK), ("events", [4])]
+
+
+class _PtyLikePort:
+    """pyserial's read as a pty gives it: nothing waiting, so read(1) blocks until the board writes
+    a frame (all at once), returns its first byte, and the rest is waiting in the port."""
+
+    def __init__(self, frame: bytes):
+        self._frame, self._buf = frame, b""
+
+    @property
+    def in_waiting(self) -> int:
+        return len(self._buf)
+
+    def read(self, size: int = 1) -> bytes:
+        if not self._buf:
+            self._buf, self._frame = self._frame, b""  # the board wrote while the reader slept
+        out, self._buf = self._buf[:size], self._buf[size:]
+        return out
+
+
+def test_a_frame_that_wakes_the_reader_is_read_whole():
+    """Woken by a frame's first byte, the reader takes what arrived with it in the same read: one
+    decode and one hand-off per record, not a one-byte read and then the rest (2 reads a record)."""
+    from ingest.serial_link import _read_available
+
+    frame = _sensor_frames([7])
+    port = _PtyLikePort(frame)
+    assert _read_available(port) == frame
+    assert _read_available(port) == b""  # nothing more written: an empty read, as at the timeout
