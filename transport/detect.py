@@ -27,6 +27,12 @@ from transport.trip import PlacedSegment, Trip, build_trip
 
 HIGH_RATE_HZ = 50.0  # a segment recorded at least this fast is its own high-rate window
 COVER_MARGIN_S = 0.3  # record-level events this close to a high-rate window are the window's
+RECORDS_PART = "adis16209"  # the part the records come from, calibrated with the board and fused
+# the head of a burst read as the part at rest: the first half of the ADXL375 burst's 20 ms before
+# its trigger (docs/hardware.md); the trigger (the ADIS16209's |a| over 1.6 g, 50 Hz bandwidth)
+# comes a few ms after a pulse's onset, so the first 10 ms are before it
+OFFSET_HEAD_S = 0.01
+OFFSET_MIN_WINDOWS = 3  # fewer quiet heads than this: no offset is estimated (a median of 3 is robust to 1)
 
 
 @dataclass(frozen=True)
@@ -91,19 +97,53 @@ def _covered(t: float, spans: list[tuple[float, float]]) -> bool:
     return any(a - COVER_MARGIN_S <= t <= b + COVER_MARGIN_S for a, b in spans)
 
 
+def part_offsets_mps2(placed: list[tuple[Context, list[AccelWindow]]], quiet_s: float) -> dict[str, np.ndarray]:
+    """The 0 g offset of each burst part other than the records' (per axis, m/s^2), from bursts at rest.
+
+    The high-g variant's ADXL375 has no calibration in mrec (docs/hardware.md: an offset of 0.1 g
+    per axis and more); the records' ADIS16209 is calibrated and fused, so gravity along the fused
+    attitude is what the ADXL375 should read at rest. A burst that opens `quiet_s` or more after any
+    other burst (no pulse runs into it) begins at rest: its first OFFSET_HEAD_S minus gravity is the
+    part's offset plus noise. The median over such bursts (OFFSET_MIN_WINDOWS or more) is robust to
+    a few that begin inside a slow pulse. Without it a 1.56 g bump reads under the 1.5 g of a shock
+    on its start and is found only on its end lobe, a bump's length late."""
+    timed = sorted(((w.span_s[0], w.span_s[1], ctx, w) for ctx, ws in placed for w in ws if len(w)), key=lambda x: x[0])
+    heads: dict[str, list[np.ndarray]] = {}
+    last_end = -np.inf
+    for t0, t1, ctx, w in timed:
+        if w.part and w.part != RECORDS_PART and t0 - last_end >= quiet_s and not w.saturated.any():
+            n = max(1, int(round(OFFSET_HEAD_S * w.rate_hz)))
+            head = w.acc_mps2[:n] - ctx.gravity_body(w.t_s[:n])
+            heads.setdefault(w.part, []).append(head.mean(axis=0))
+        last_end = max(last_end, t1)
+    return {part: np.median(h, axis=0) for part, h in heads.items() if len(h) >= OFFSET_MIN_WINDOWS}
+
+
+def _without_offset(w: AccelWindow, offsets: dict[str, np.ndarray]) -> AccelWindow:
+    off = offsets.get(w.part)
+    return w if off is None else replace(w, acc_mps2=np.where(w.saturated, w.acc_mps2, w.acc_mps2 - off))
+
+
 def _shocks_and_drops(trip: Trip, cfg: DetectionConfig, place) -> tuple[list[Shock], list[Drop], list[DataIssue]]:
     shocks: list[Shock] = []
     drops: list[Drop] = []
     issues: list[DataIssue] = []
+    placed = []
     for p in trip.segments:
-        g = _g_local(p)
-        ctx = _context(trip, p, place, g)
-        windows = [_on_trip_clock(w, p) for w in p.segment.bursts]
+        ctx = _context(trip, p, place, _g_local(p))
+        placed.append((ctx, [_on_trip_clock(w, p) for w in p.segment.bursts]))
+    offsets = part_offsets_mps2(placed, cfg.shock.max_duration_s)
+    for p, (ctx, windows) in zip(trip.segments, placed):
+        g = ctx.g_local_mps2
+        windows = [_without_offset(w, offsets) for w in windows]
         spans = [w.span_s for w in windows if len(w)]
         in_windows: list[Shock] = []
+        in_motion: list[tuple[int | None, float]] = []
         for w in windows:
             found = analyse_window(w, ctx, cfg.shock)
             in_windows += found.shocks
+            if found.ends_in_motion:
+                in_motion.append((w.segment, w.span_s[1]))
             drops += found.drops
             for t0, t1, n in found.held:
                 detail = f"the logger repeated {n} sample(s) inside a pulse: its shock figures are lost"
@@ -123,7 +163,7 @@ def _shocks_and_drops(trip: Trip, cfg: DetectionConfig, place) -> tuple[list[Sho
                         detail=detail,
                     )
                 )
-        shocks += join_split_pulses(in_windows, cfg.shock.merge_s)
+        shocks += join_split_pulses(in_windows, cfg.shock.merge_s, in_motion, cfg.shock.max_duration_s)
         if p.segment.rate_hz >= HIGH_RATE_HZ and windows:
             continue  # the segment is its own high-rate window (a logger's CSV)
         s, d = detect_in_records(p, g, ctx, cfg.indicative)

@@ -38,6 +38,7 @@ class AccelWindow:
     source: str = "burst"  # "burst" (format-2 event burst) or "csv" (samples from any logger)
     trigger: str = ""  # why the board stored it ("shock", "free_fall"), "" for CSV
     segment: int | None = None
+    part: str = ""  # the accelerometer of a burst ("adis16209", "adxl375"), "" for CSV
 
     def __post_init__(self):
         self.t_s = np.asarray(self.t_s, float)

@@ -77,6 +77,9 @@ class ShockConfig:
     impact_merge_s: float = 0.01
     launch_s: float = 0.3  # the vertical velocity at release is integrated over this much before it
     settle_s: float = 1.5  # the attitude after a drop is taken this long after the impact
+    # a window's last this much tells how the box moves at its end (averaged: the ADXL375's 0.2 g
+    # of noise per sample is 0.035 g over its 32 samples)
+    edge_s: float = 0.01
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -182,6 +185,25 @@ class WindowEvents:
     shocks: list
     drops: list
     held: list  # (t0, t1, n) of pulses whose samples the logger held (repeated): figures lost
+    # the box was still moving or accelerating when the window ended (its event had not ended);
+    # False where a sample clipped (a clipped axis integrates to a lower bound, not a velocity)
+    ends_in_motion: bool = False
+
+
+def ends_in_motion(w: AccelWindow, dyn_mps2: np.ndarray, cfg: ShockConfig) -> bool:
+    """Whether the box was not at rest when the window ended: moving at a shock's velocity change
+    (`min_dv_mps`) against the window's start (the dynamic acceleration integrated), or
+    accelerating out of the band around rest (`band_g`, the mean over the last `edge_s`).
+
+    A knock pushes the box and brings it back inside its window; a road bump's start throws it up
+    and the window ends with it rising, or at the top of its heave, in the down lobe: the bed
+    catches it again later, in another burst. Rest is neither velocity nor acceleration."""
+    if len(w) < 2 or w.saturated.any():
+        return False
+    v_mps = float(np.linalg.norm(dyn_mps2.sum(axis=0)) / w.rate_hz)
+    tail = dyn_mps2[-max(1, int(round(cfg.edge_s * w.rate_hz))) :]
+    a_g = float(np.linalg.norm(tail.mean(axis=0)) / G0_MPS2)
+    return v_mps >= cfg.min_dv_mps or a_g > cfg.band_g
 
 
 def analyse_window(w: AccelWindow, ctx: Context, cfg: ShockConfig = ShockConfig()) -> WindowEvents:
@@ -205,6 +227,7 @@ def analyse_window(w: AccelWindow, ctx: Context, cfg: ShockConfig = ShockConfig(
         if h1 - h0 < cfg.held_min_run:
             held[h0:h1] = False
     held_pulses = []
+    noise_var = noise_var_mps2(a)
 
     # at kilohertz rates a part's noise crosses the levels by itself (an ADXL375's 4-5 mg/sqrt(Hz)
     # is 0.2 g RMS per axis at 5 kHz): free falls are found on |a| low-passed at 100 Hz (a fall
@@ -335,7 +358,7 @@ def analyse_window(w: AccelWindow, ctx: Context, cfg: ShockConfig = ShockConfig(
         # a clipped pulse's velocity change is only a lower bound: the range was exceeded, it counts
         if (pl.dv_mps < cfg.min_dv_mps and not saturated) or pl.duration_ms > cfg.max_duration_s * 1000.0:
             continue
-        if ringing_fraction(dyn[max(0, p0 - pad) : end], fs, cfg.ringing_fc * fs) > cfg.max_ringing:
+        if ringing_fraction(dyn[max(0, p0 - pad) : end], fs, cfg.ringing_fc * fs, noise_var) > cfg.max_ringing:
             continue
         quality = _quality(saturated, p1 - p0, cfg)
         t_start = _pulse_start_s(w.t_s, dn_det, p0, w.saturated[p0].any(), cfg.detect_g)
@@ -361,7 +384,7 @@ def analyse_window(w: AccelWindow, ctx: Context, cfg: ShockConfig = ShockConfig(
                 t_peak_s=pl.t_peak,
             )
         )
-    return WindowEvents(shocks, drops, held_pulses)
+    return WindowEvents(shocks, drops, held_pulses, ends_in_motion(w, dyn, cfg))
 
 
 def _with_clipped_onset(
@@ -402,31 +425,50 @@ def _pulse_start_s(t_s: np.ndarray, dyn_g: np.ndarray, i0: int, clipped_at_start
     return _crossing(t_s, dyn_g, i0, detect_g)
 
 
-def join_split_pulses(shocks: list[Shock], merge_s: float) -> list[Shock]:
-    """Shocks of one segment's consecutive burst windows that are one pulse, joined.
+def join_split_pulses(
+    shocks: list[Shock],
+    merge_s: float,
+    in_motion: list[tuple[int | None, float]] = (),
+    max_span_s: float = ShockConfig.max_duration_s,
+) -> list[Shock]:
+    """Shocks of one segment's burst windows that are one pulse, joined.
 
     The firmware starts a new burst as soon as one ends while |a| is still out of its band, so a
     pulse longer than a burst (a 0.2-0.6 s road bump in the high-g variant's 100 ms windows)
     comes as pieces, each a "shock" at its window's edge. Pieces closer than `merge_s` (the gap
-    that joins pulses within a window) are one shock: its time the first piece's, its peaks the
-    largest, its duration the span. The velocity change is the largest piece's (it is not
-    integrated across windows: a lower bound of the whole pulse's)."""
+    that joins pulses within a window) are one shock.
+
+    A bump's end lobe comes later: the bed throws the box up (the first piece), the down lobe
+    stays under the trigger (no burst), and the bed stops the box's fall a bump's length after
+    its start, in a burst of its own. What joins them is the box's motion: the window of the
+    first piece ended with the box still moving or accelerating (`in_motion`: (segment, the
+    window's end time) of such windows, `ends_in_motion`), so that event had not ended; the next
+    piece is its end as long as the whole stays a pulse (`max_span_s`: longer is a sustained
+    acceleration). A forklift's knock pushes the box and brings it back inside its window: a
+    second knock after it stays a second shock.
+
+    The joined shock's time is the first piece's, its peaks the largest, its duration the span.
+    The velocity change is the largest piece's (it is not integrated across windows: a lower
+    bound of the whole pulse's)."""
     out: list[Shock] = []
     for s in sorted(shocks, key=lambda e: e.t_s):
         prev = out[-1] if out else None
-        if (
-            prev is None
-            or s.segment != prev.segment
-            or s.source != prev.source
-            or s.t_s - (prev.t_s + prev.duration_ms / 1000.0) > merge_s
-        ):
+        same = prev is not None and s.segment == prev.segment and s.source == prev.source
+        end_s = s.t_s + s.duration_ms / 1000.0
+        split = same and s.t_s - (prev.t_s + prev.duration_ms / 1000.0) <= merge_s
+        carried = (
+            same
+            and end_s - prev.t_s <= max_span_s
+            and any(seg == s.segment and prev.t_s <= t_end <= s.t_s for seg, t_end in in_motion)
+        )
+        if not (split or carried):
             out.append(s)
             continue
         top = s if s.peak_dynamic_g > prev.peak_dynamic_g else prev
         push = s if s.delta_v_mps > prev.delta_v_mps else prev
         saturated = prev.lower_bound or s.lower_bound
         worded = next(e for e in (prev, s) if e.lower_bound) if saturated else top
-        end_s = max(prev.t_s + prev.duration_ms / 1000.0, s.t_s + s.duration_ms / 1000.0)
+        end_s = max(prev.t_s + prev.duration_ms / 1000.0, end_s)
         out[-1] = replace(
             prev,
             quality=worded.quality,
@@ -444,20 +486,39 @@ def join_split_pulses(shocks: list[Shock], merge_s: float) -> list[Shock]:
     return out
 
 
-def ringing_fraction(dyn: np.ndarray, fs: float, fc: float) -> float:
+def ringing_fraction(dyn: np.ndarray, fs: float, fc: float, noise_var: float = 0.0) -> float:
     """Share of a pulse's dynamic energy above fc (FFT of the zero-padded pulse, axes summed).
 
     A rigid-body shock that the rate resolves has its energy low (a half sine of duration T
-    mostly below 1/T); a tap on the sensor itself rings near the Nyquist frequency."""
+    mostly below 1/T); a tap on the sensor itself rings near the Nyquist frequency. The part's
+    own white noise (`noise_var` per axis and sample, (m/s^2)^2) spreads evenly up to the Nyquist
+    frequency: its expected energy is taken out first, or at kilohertz rates the noise alone
+    (the ADXL375's 0.2 g at 3200 Hz, half of it above fs / 4) makes a weak shock "ring"."""
     x = np.asarray(dyn, float)
     if x.shape[0] < 3:
         return 0.0
     n = max(256, 1 << int(np.ceil(np.log2(x.shape[0] * 4))))
     spec = np.abs(np.fft.rfft(x - x.mean(axis=0), n=n, axis=0)) ** 2
     energy = spec.sum(axis=1)
+    per_bin = x.shape[0] * x.shape[1] * noise_var  # E|X_k|^2 of white noise: m sigma^2 per axis and bin
     f = np.fft.rfftfreq(n, 1.0 / fs)
-    total = float(energy.sum())
-    return float(energy[f > fc].sum() / total) if total > 0 else 0.0
+    high = f > fc
+    above = float(energy[high].sum()) - per_bin * int(high.sum())
+    total = float(energy.sum()) - per_bin * f.size
+    return max(above, 0.0) / total if total > 0 else 0.0
+
+
+def noise_var_mps2(acc_mps2: np.ndarray) -> float:
+    """The part's white-noise variance per axis and sample, (m/s^2)^2, from the window itself:
+    successive differences hold twice the noise variance (a pulse resolved by the rate changes
+    little from one sample to the next); their median absolute deviation is robust to the pulse
+    and to a tap's ringing where those fill less than half the window."""
+    a = np.asarray(acc_mps2, float)
+    if a.shape[0] < 3:
+        return 0.0
+    d = np.diff(a, axis=0)
+    mad = np.median(np.abs(d - np.median(d, axis=0)), axis=0) * 1.4826
+    return float(np.mean(mad**2) / 2.0)
 
 
 def _orientation(ctx: Context, t: float) -> Orientation | None:

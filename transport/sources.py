@@ -45,6 +45,7 @@ def windows_from_burst(burst: Burst, start_tick: int, record_rate_hz: float) -> 
                 source="burst",
                 trigger=burst.reason.name.lower(),
                 segment=int(burst.segment_index),
+                part=burst.part.name.lower(),
             )
         )
     return out

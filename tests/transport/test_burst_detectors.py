@@ -11,6 +11,7 @@ import pytest
 from scipy import signal
 from transport_testkit import G, Logger, at_rest_context
 
+from transport.detect import part_offsets_mps2
 from transport.shocks import ShockConfig, analyse_window, join_split_pulses
 
 RATE_HZ = 200.0  # the ADIS16209 burst rate (simulator/bursts.py ADIS_WINDOW)
@@ -181,3 +182,118 @@ def test_a_bump_longer_than_the_high_g_bursts_is_one_shock():
     assert s.t_s == pytest.approx(0.2, abs=0.002)
     assert s.peak_dynamic_g == pytest.approx(4.0, rel=0.1)
     assert s.duration_ms > 150.0
+
+
+# ----- the high-g variant: a bump's end lobe in its own burst, a double knock, the part's offset -----
+
+HIGHG_HZ = 3200.0  # the ADXL375 burst: 20 ms before the trigger, 80 ms after (simulator/bursts.py HIGHG_WINDOW)
+HIGHG_NOISE_G = 0.2  # its 5 mg/sqrt(Hz) at 3200 Hz, per axis and sample
+
+
+def highg_bursts(lg: Logger, triggers_s, offset_g=(0.0, 0.0, 0.0)):
+    """The ADXL375 bursts the firmware stores at these trigger times, each analysed as the
+    detector does: (the shocks of all windows, [(segment, window end)] of windows that ended
+    with the box in motion)."""
+    shocks, in_motion = [], []
+    for t_trig in triggers_s:
+        sel = (lg.t_s >= t_trig - 0.02) & (lg.t_s < t_trig + 0.08)
+        w = replace(lg.window(source="burst"), segment=0)
+        w = replace(w, t_s=w.t_s[sel], acc_mps2=w.acc_mps2[sel] + np.asarray(offset_g) * G, saturated=w.saturated[sel])
+        found = analyse_window(w, at_rest_context())
+        shocks += [replace(s, segment=0) for s in found.shocks]
+        if found.ends_in_motion:
+            in_motion.append((0, float(w.t_s[-1])))
+    return shocks, in_motion
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("period_s, peak_g", [(0.25, 2.3), (0.2, 1.8), (0.35, 2.6), (0.18, 1.65)])
+def test_a_bumps_end_lobe_in_its_own_burst_is_the_same_shock(period_s, peak_g, seed):
+    """The bed throws the box up (the first burst), the down lobe stays under the trigger, and the
+    bed stops the box's fall a bump's length later: the firmware stores that in a burst of its own,
+    0.1-0.3 s after the first ended. One bump, one shock, timed at its start (rough-road on the
+    high-g board: 13 false shocks of this kind on the tuning seeds)."""
+    lg = Logger(1.0, HIGHG_HZ, noise_g=HIGHG_NOISE_G, seed=seed)
+    t0 = 0.2
+    heave(lg, t0, period_s, peak_g)
+    tau_end = 1.0 - np.arccos(0.6 / peak_g) / (2 * np.pi)  # |a| back over the 1.6 g trigger on the end lobe
+    pieces, in_motion = highg_bursts(lg, [t0 + 0.004, t0 + tau_end * period_s])
+    assert len(pieces) == 2  # the start and the end lobe, each a pulse over 1.5 g
+    assert in_motion  # the first window ended with the box rising, or at the top in the down lobe
+    (s,) = join_split_pulses(pieces, ShockConfig().merge_s, in_motion)
+    assert s.t_s == pytest.approx(t0, abs=0.002)
+    assert s.peak_dynamic_g == pytest.approx(peak_g, rel=0.35)  # the ADXL375's noise adds to a weak peak
+
+
+@pytest.mark.parametrize("seed", range(4))
+@pytest.mark.parametrize("gap_s", [0.2, 0.25, 0.4])
+def test_a_forklift_double_knock_stays_two_shocks(gap_s, seed):
+    """Two knocks a quarter of a second apart, each in its burst: each pushes the box and brings it
+    back inside its window, so the box is at rest between them. Two shocks, each at its start."""
+    lg = Logger(1.0, HIGHG_HZ, noise_g=HIGHG_NOISE_G, seed=seed)
+    knock(lg, 0.2, 0.07, 5.0, direction=(1.0, 0.3, 0.0))  # 0.55 m/s each way
+    knock(lg, 0.2 + gap_s, 0.06, 5.0, direction=(1.0, -0.2, 0.0))
+    pieces, in_motion = highg_bursts(lg, [0.201, 0.201 + gap_s])
+    assert in_motion == []
+    first, second = join_split_pulses(pieces, ShockConfig().merge_s, in_motion)
+    assert first.t_s == pytest.approx(0.2, abs=0.002)
+    assert second.t_s == pytest.approx(0.2 + gap_s, abs=0.002)
+
+
+def test_a_knock_that_leaves_the_box_at_rest_does_not_end_in_motion():
+    lg = Logger(0.2, HIGHG_HZ, noise_g=HIGHG_NOISE_G, seed=3)
+    knock(lg, 0.05, 0.04, 8.0, direction=(0.0, 1.0, 0.0))
+    found = analyse_window(lg.window(source="burst"), at_rest_context())
+    assert len(found.shocks) == 1 and not found.ends_in_motion
+
+
+def test_a_weak_shock_in_the_high_g_parts_noise_is_not_ringing():
+    """At 3200 Hz the ADXL375's white noise (0.2 g per axis) has half its energy above a quarter of
+    the rate: taken as ringing, it threw away a 1.56 g bump's start (found 278 ms late, on its end
+    lobe). The noise's expected energy is taken out before the share is read; a tap still rings."""
+    for seed in range(24):  # a 1.56 g bump's start (the one of rough-road 0): one in 24 noise draws rang
+        lg = Logger(0.1, HIGHG_HZ, noise_g=HIGHG_NOISE_G, seed=seed)
+        heave(lg, 0.02, 0.25, 1.56)
+        (s,) = analyse_window(lg.window(source="burst"), at_rest_context()).shocks
+        assert s.t_s == pytest.approx(0.02, abs=0.002)
+    lg = Logger(0.2, HIGHG_HZ, noise_g=HIGHG_NOISE_G, seed=0)
+    sel = (lg.t_s >= 0.05) & (lg.t_s < 0.06)
+    lg.acc[sel, 0] += 10.0 * G * np.sin(2 * np.pi * 1100.0 * lg.t_s[sel])  # a tap ringing at 1.1 kHz
+    assert analyse_window(lg.window(source="burst"), at_rest_context()).shocks == []
+
+
+def test_the_high_g_parts_offset_is_estimated_from_bursts_that_begin_at_rest():
+    """The ADXL375 is not calibrated in mrec (0.1 g per axis and more); gravity along the fused
+    attitude is what it reads at rest. Bursts that open a second or more after any other begin at
+    rest; those that continue a pulse (a bump's end lobe) do not count."""
+    offset_g = np.array([-0.08, 0.11, -0.14])
+    rng = np.random.default_rng(7)
+    windows = []
+    for k in range(15):
+        t_trig = 5.0 * k
+        lg = Logger(1.0, HIGHG_HZ, noise_g=HIGHG_NOISE_G, seed=k)
+        heave(lg, 0.3, 0.25, float(rng.uniform(1.6, 3.0)))  # the pulse's onset 16 ms into the burst
+        w = replace(lg.window(source="burst"), part="adxl375")
+        sel = (w.t_s >= 0.3 - 0.016) & (w.t_s < 0.3 + 0.084)
+        windows.append(replace(w, t_s=w.t_s[sel] + t_trig, acc_mps2=w.acc_mps2[sel] + offset_g * G))
+        if k % 2:  # the end lobe's burst, 0.24 s after: it begins in the pulse
+            sel = (w.t_s >= 0.52) & (w.t_s < 0.62)
+            windows.append(replace(w, t_s=w.t_s[sel] + t_trig, acc_mps2=w.acc_mps2[sel] + offset_g * G))
+    windows.append(replace(windows[0], part="adis16209"))  # the records' own part: calibrated
+    est = part_offsets_mps2([(at_rest_context(), windows)], ShockConfig().max_duration_s)
+    assert set(est) == {"adxl375"}
+    assert est["adxl375"] / G == pytest.approx(offset_g, abs=0.04)  # 15 heads of 32 samples: 0.011 g (1 sigma)
+
+
+def test_a_bump_just_over_the_line_on_a_part_that_reads_low_is_found_at_its_start():
+    """A 1.55 g bump read by an ADXL375 whose Z axis is 0.14 g low shows 1.41 g on its start: the
+    shock was found on the end lobe, a bump's length late (the 318 ms of rough-road 3). With the
+    part's offset taken out (detect() estimates it per trip) it is found where it starts."""
+    lg = Logger(0.1, HIGHG_HZ, seed=1)
+    heave(lg, 0.02, 0.3, 1.55)
+    w = replace(lg.window(source="burst"), part="adxl375")
+    low = replace(w, acc_mps2=w.acc_mps2 + np.array([0.0, 0.0, -0.14 * G]))
+    assert analyse_window(low, at_rest_context()).shocks == []
+    fixed = replace(low, acc_mps2=low.acc_mps2 - np.array([0.0, 0.0, -0.14 * G]))
+    (s,) = analyse_window(fixed, at_rest_context()).shocks
+    assert s.t_s == pytest.approx(0.02, abs=0.002)
