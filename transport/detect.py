@@ -21,7 +21,13 @@ from transport.orientation import up_vector
 from transport.places import Positions, nearest_place
 from transport.quality import QualityConfig, detect_issues
 from transport.results import DataIssue, Drop, MotionPeriod, Shock, Stop, TripReport
-from transport.shocks import Context, ShockConfig, analyse_window, join_split_pulses
+from transport.shocks import (
+    Context,
+    ShockConfig,
+    analyse_window,
+    join_split_pulses,
+    without_bounds_measured_elsewhere,
+)
 from transport.tilts import TiltConfig, detect_tilts
 from transport.trip import PlacedSegment, Trip, build_trip
 
@@ -163,6 +169,7 @@ def _shocks_and_drops(trip: Trip, cfg: DetectionConfig, place) -> tuple[list[Sho
                         detail=detail,
                     )
                 )
+        in_windows = without_bounds_measured_elsewhere(in_windows, windows)
         shocks += join_split_pulses(in_windows, cfg.shock.merge_s, in_motion, cfg.shock.max_duration_s)
         if p.segment.rate_hz >= HIGH_RATE_HZ and windows:
             continue  # the segment is its own high-rate window (a logger's CSV)

@@ -486,6 +486,17 @@ def join_split_pulses(
     return out
 
 
+def without_bounds_measured_elsewhere(shocks: list[Shock], windows: list[AccelWindow]) -> list[Shock]:
+    """The shocks without the lower bounds (clipped) that a window which did not clip measured.
+
+    On the high-g variant a bump can leave the ADIS16209's free-fall burst, clipped at 1.7 g, and
+    the ADXL375's shock bursts inside it: where an unclipped window covers a clipped shock's time
+    the pulse was within that part's range there, and its reading is the measurement (the clipped
+    one started the shock where the ADIS16209 railed, 0.15 s before the 1.5 g the ADXL375 saw)."""
+    unclipped = [w.span_s for w in windows if len(w) and not w.saturated.any()]
+    return [s for s in shocks if not (s.lower_bound and any(a <= s.t_s <= b for a, b in unclipped))]
+
+
 def ringing_fraction(dyn: np.ndarray, fs: float, fc: float, noise_var: float = 0.0) -> float:
     """Share of a pulse's dynamic energy above fc (FFT of the zero-padded pulse, axes summed).
 

@@ -12,7 +12,7 @@ from scipy import signal
 from transport_testkit import G, Logger, at_rest_context
 
 from transport.detect import part_offsets_mps2
-from transport.shocks import ShockConfig, analyse_window, join_split_pulses
+from transport.shocks import ShockConfig, analyse_window, join_split_pulses, without_bounds_measured_elsewhere
 
 RATE_HZ = 200.0  # the ADIS16209 burst rate (simulator/bursts.py ADIS_WINDOW)
 RANGE_G = 1.7
@@ -297,3 +297,22 @@ def test_a_bump_just_over_the_line_on_a_part_that_reads_low_is_found_at_its_star
     fixed = replace(low, acc_mps2=low.acc_mps2 - np.array([0.0, 0.0, -0.14 * G]))
     (s,) = analyse_window(fixed, at_rest_context()).shocks
     assert s.t_s == pytest.approx(0.02, abs=0.002)
+
+
+def test_a_clipped_reading_gives_way_to_the_high_g_parts_measurement():
+    """A bump on the high-g board leaves the ADIS16209's free-fall burst (200 Hz, clipped at 1.7 g)
+    and the ADXL375's shock burst inside it. The clipped window's shock starts where the ADIS16209
+    railed (a lower bound); the ADXL375 did not clip there: its shock is the measurement."""
+    lg = Logger(0.8, RATE_HZ)
+    heave(lg, 0.2, 0.3, 2.2)
+    adis = lg.window(range_g=RANGE_G, source="burst")
+    (bound,) = analyse_window(adis, at_rest_context()).shocks
+    assert bound.lower_bound
+    hg = Logger(0.8, HIGHG_HZ, noise_g=HIGHG_NOISE_G, seed=2)
+    heave(hg, 0.2, 0.3, 2.2)
+    w = hg.window(source="burst")
+    sel = (w.t_s >= 0.184) & (w.t_s < 0.284)
+    adxl = replace(w, t_s=w.t_s[sel], acc_mps2=w.acc_mps2[sel], saturated=w.saturated[sel], part="adxl375")
+    (measured,) = analyse_window(adxl, at_rest_context()).shocks
+    assert without_bounds_measured_elsewhere([bound, measured], [adis, adxl]) == [measured]
+    assert without_bounds_measured_elsewhere([bound], [adis]) == [bound]  # the standard board: the bound stays
