@@ -23,7 +23,7 @@ first); a detected shock that matches a weaker real pulse (a "minor" bump of 0.5
 counted false. The shock time error is also broken down by scenario, what struck (knock, bump),
 source, quality and whether a burst holds the truth's 1.5 g crossing (`shock_time`); --variant
 high-g runs the same trips on the high-g board (ADXL375 shock bursts).
-Run: .venv/bin/python benchmarks/events.py [--quick] [--variant standard|high-g] [--trips NAME:SEED,...]
+Run: .venv/bin/python benchmarks/events.py [--quick] [--variant standard|high-g] [--trips NAME:SEED,...] [--list]
 """
 
 from __future__ import annotations
@@ -233,6 +233,54 @@ def score_trip(rep, tr, tally: Tally, bursts: list[tuple[float, float]] = ()) ->
     out["false_in_transport"] = int(transport[idx].sum()) if idx.size else 0
     out["false_events"] = len(false_t)
     return out
+
+
+def shock_listing(rep, tr, segs) -> list[str]:
+    """One line per true shock (the detection it matched, its time error, the bursts within 0.6 s)
+    and per unmatched detection (MINOR: a real weaker pulse; FALSE), with the burst ids that hold
+    it (s<segment>b<burst>:<trigger><rate>[start, end] on the trip clock): the diagnosis of
+    where a detector splits, misses or mistimes a pulse."""
+    start = {s["index"]: s["start_s"] for s in rep.segments}
+    wins = [
+        (g.index, k, w.trigger, w.rate_hz, start[g.index] + w.span_s[0], start[g.index] + w.span_s[1])
+        for g in segs
+        for k, w in enumerate(g.bursts)
+        if len(w)
+    ]
+
+    def bursts(t: float, pad_s: float = 0.0) -> str:
+        return " ".join(
+            f"s{a}b{k}:{trg[:2]}{r:.0f}[{t0:.3f},{t1:.3f}]"
+            for a, k, trg, r, t0, t1 in wins
+            if t0 - pad_s <= t <= t1 + pad_s
+        )
+
+    pairs = match([s.t_s for s in rep.shocks], [s["t_s"] for s in tr.shocks])
+    found = {j: i for i, j in pairs}
+    rest = [i for i in range(len(rep.shocks)) if i not in {i for i, _ in pairs}]
+    minor = {rest[k] for k, _ in match([rep.shocks[i].t_s for i in rest], [m["t_s"] for m in tr.minor])}
+    lines = [f"{tr.scenario} {tr.seed}: {len(tr.shocks)} true shocks, {len(rep.shocks)} detected"]
+    for j, x in enumerate(tr.shocks):
+        head = f"  TRUE  {x['what']:5s} t={x['t_s']:.3f} s {x['peak_dynamic_g']:.2f} g"
+        d = rep.shocks[found[j]] if j in found else None
+        got = (
+            f"found {d.t_s:.3f} s ({(d.t_s - x['t_s']) * 1000:+.1f} ms, {d.quality}, {d.peak_dynamic_g:.2f} g)"
+            if d
+            else "MISSED"
+        )
+        lines.append(f"{head} -> {got}; bursts {bursts(x['t_s'], 0.6)}")
+    for i in rest:
+        d = rep.shocks[i]
+        near = [
+            f"{x['what']} {x['t_s']:.3f} s {x['peak_dynamic_g']:.2f} g"
+            for x in tr.shocks + tr.minor
+            if abs(x["t_s"] - d.t_s) < 1.0
+        ]
+        lines.append(
+            f"  {'MINOR' if i in minor else 'FALSE'} {d.t_s:.3f} s {d.source} {d.quality} {d.peak_dynamic_g:.2f} g; "
+            f"bursts {bursts(d.t_s)}; truth within 1 s: {', '.join(near) or 'none'}"
+        )
+    return lines
 
 
 def run_trip(name: str, seed: int, scale: float = 1.0, format_version: int | None = None, variant: str | None = None):
@@ -472,6 +520,7 @@ def main() -> None:
         default=None,
         help="the simulated boards' accelerometers (default: each scenario's own, standard for these)",
     )
+    ap.add_argument("--list", action="store_true", help="print every shock (true, matched, false) with its bursts")
     ap.add_argument(
         "--parts",
         default="trips,high-rate,broad,speed",
@@ -489,6 +538,8 @@ def main() -> None:
     for name, seed in trips if "trips" in parts else []:
         sim, tr, segs, rep, (wall, cpu) = run_trip(name, seed, format_version=args.format_version, variant=args.variant)
         own = score_trip(rep, tr, tally, burst_spans_s(rep, segs))
+        if args.list:
+            print("\n".join(shock_listing(rep, tr, segs)), flush=True)
         false_events += own["false_in_transport"]
         transport_s += own["transport_s"]
         per_trip.append(
