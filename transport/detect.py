@@ -17,7 +17,7 @@ from transport.environment import environment_trace
 from transport.indicative import IndicativeConfig, detect_in_records
 from transport.model import G0_MPS2, AccelWindow, TripSegment
 from transport.motion import MotionConfig, motion
-from transport.orientation import up_vector
+from transport.orientation import roll_pitch_deg, up_between
 from transport.places import Positions, nearest_place
 from transport.quality import QualityConfig, detect_issues
 from transport.results import DataIssue, Drop, MotionPeriod, Shock, Stop, TripReport
@@ -80,13 +80,12 @@ def _context(trip: Trip, p: PlacedSegment, place, g_local: float) -> Context:
     def gravity_body(ts: np.ndarray) -> np.ndarray:
         if tr.size == 0:
             return np.tile([0.0, 0.0, g_local], (np.size(ts), 1))
-        return g_local * up_vector(np.interp(ts, tr, rr), np.interp(ts, tr, pr))
+        return g_local * up_between(ts, tr, rr, pr)
 
     def attitude_at(ts: float) -> tuple[float, float] | None:
         if tr.size == 0:
             return None
-        ts = min(max(ts, tr[0]), tr[-1])
-        return float(np.interp(ts, tr, rr)), float(np.interp(ts, tr, pr))
+        return roll_pitch_deg(up_between(ts, tr, rr, pr)[0])
 
     def utc_ms(ts: float) -> float | None:
         u = trip.utc_ms([ts])[0]

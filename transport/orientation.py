@@ -35,6 +35,23 @@ def up_vector(roll_deg, pitch_deg) -> np.ndarray:
     return np.stack([np.sin(p), cp * np.sin(r), cp * np.cos(r)], axis=-1)
 
 
+def up_between(t_s, t_rec_s: np.ndarray, roll_deg: np.ndarray, pitch_deg: np.ndarray) -> np.ndarray:
+    """(N,3) unit up direction at times t_s between attitudes known at t_rec_s: the up vectors
+    interpolated and normalised (the direction on the sphere between them, not a line through
+    the angles: upside down the roll jumps between +180 and -180 deg, and a line through those
+    numbers passes through upright)."""
+    u = up_vector(roll_deg, pitch_deg)
+    ts = np.atleast_1d(np.asarray(t_s, float))
+    v = np.stack([np.interp(ts, t_rec_s, u[:, k]) for k in range(3)], axis=-1)
+    return v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-9)
+
+
+def roll_pitch_deg(up) -> tuple[float, float]:
+    """Roll and pitch (deg) of one unit up direction in body axes (the inverse of up_vector)."""
+    u = np.asarray(up, float)
+    return float(np.rad2deg(np.arctan2(u[1], u[2]))), float(np.rad2deg(np.arcsin(np.clip(u[0], -1.0, 1.0))))
+
+
 def tilt_deg(roll_deg, pitch_deg) -> np.ndarray:
     """Angle between the box's top (+Z) and up, 0..180 deg."""
     r = np.deg2rad(np.asarray(roll_deg, float))
@@ -70,7 +87,4 @@ def orientation_from_acc(acc_mps2) -> Orientation:
     n = float(np.linalg.norm(a))
     if not n > 0:
         raise ValueError("no specific force to take the attitude from")
-    u = a / n
-    pitch = np.rad2deg(np.arcsin(np.clip(u[0], -1.0, 1.0)))
-    roll = np.rad2deg(np.arctan2(u[1], u[2]))
-    return orientation(roll, pitch)
+    return orientation(*roll_pitch_deg(a / n))

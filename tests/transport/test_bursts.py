@@ -97,3 +97,19 @@ def test_free_fall_burst_gives_the_drop_height():
     assert drop.height_m == pytest.approx(0.8, rel=0.10)
     assert drop.t_s == pytest.approx(150 / RATE - 0.1, abs=0.005)
     assert rep.shocks == []  # the impact is the drop's
+
+
+def test_box_at_rest_upside_down_is_not_a_shock_when_its_roll_wraps():
+    """Upside down the fused roll is +-180 deg, and its noise crosses from +179.8 to -179.8
+    between records. The attitude between records is the up direction's, on the sphere: a line
+    through the numbers would pass through roll 0 (upright), and gravity's direction would swing
+    through the board, a 2 g 'shock' in a box lying still (handling-yard seed 4: a 1.99 g shock
+    0.32 s after a drop that landed it upside down)."""
+    lg = Logger(1.0, 200.0, noise_g=0.002)
+    lg.acc[:, 2] *= -1.0  # upside down: the accelerometer reads -g on Z
+    b = make_burst(lg, AccelPart.ADIS16209, START_TICK + 150, pre=100, reason=BurstReason.FREE_FALL)
+    roll = np.where(np.arange(600) % 2 == 0, 179.8, -179.8)
+    seg = segment(600, roll_deg=roll, start_tick=START_TICK, trigger="shock")
+    seg.bursts = windows_from_burst(b, START_TICK, RATE)
+    rep = detect([seg], DetectionConfig(place_names=False))
+    assert rep.shocks == [] and rep.drops == []
