@@ -109,6 +109,15 @@ def _resampled(p: PlacedSegment) -> tuple[dict, float]:
     return out, fs
 
 
+def _unwrapped_deg(angle_deg: np.ndarray) -> np.ndarray:
+    """An angle in degrees without its jumps of 360 (upside down the roll flips between +180 and
+    -180 deg with noise; a seaway's rolling is the slow swing, not those jumps). NaN kept."""
+    out = np.array(angle_deg, float)
+    ok = np.isfinite(out)
+    out[ok] = np.unwrap(out[ok], period=360.0)
+    return out
+
+
 def _fill(x: np.ndarray) -> np.ndarray:
     ok = np.isfinite(x)
     if ok.all() or not ok.any():
@@ -146,7 +155,9 @@ def segment_windows(p: PlacedSegment, cfg: MotionConfig) -> Windows | None:
     speed = running_mean(d["speed_mps"], centres, half)
     airspeed = running_mean(d["airspeed_mps"], centres, half)
     osc_half = max(1, int(round(cfg.osc_half_s * fs)))
-    osc = _band_rms(np.stack([d["roll_deg"], d["pitch_deg"]], axis=1), fs, tuple(cfg.osc_band_hz), centres, osc_half)
+    osc = _band_rms(
+        np.stack([_unwrapped_deg(d["roll_deg"]), d["pitch_deg"]], axis=1), fs, tuple(cfg.osc_band_hz), centres, osc_half
+    )
     alt = running_mean(d["alt_m"], centres, half)
     # height above the lowest level of the segment so far, and above the last quiet window
     with np.errstate(invalid="ignore"):

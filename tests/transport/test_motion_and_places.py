@@ -82,3 +82,27 @@ def test_nearest_place_offline():
     assert p.distance_km == pytest.approx(0.9, abs=0.3)
     bare = nearest_place(37.87, 112.55, names=False)
     assert bare.name is None and bare.lat_deg == 37.87
+
+
+def test_legs_of_a_box_upside_down():
+    """Upside down the fused roll is near +-180 deg: a ship's 4 deg of rolling and the road's
+    noise jump between +180 and -180 deg. A seaway's rolling is the attitude's slow swing, not
+    those jumps: the legs are the same as upright."""
+    _, acc, gyro, roll, pitch, speed = _trip_columns()
+    rng = np.random.default_rng(5)
+    roll_upside_down = (roll + 180.0 + rng.normal(0.0, 0.2, roll.size) + 180.0) % 360.0 - 180.0
+    acc = acc * np.array([1.0, 1.0, -1.0])  # the accelerometer reads -g on Z
+    seg = segment(
+        acc.shape[0],
+        acc=acc,
+        gyro_dps=gyro,
+        roll_deg=roll_upside_down,
+        pitch_deg=pitch,
+        speed_mps=speed,
+        utc0_ms=1.78e12,
+        gps_valid=1.0,
+        lat_deg=37.87,
+        lon_deg=112.55,
+    )
+    rep = detect([seg], DetectionConfig(place_names=False))
+    assert [leg.mode for leg in rep.legs] == ["rest", "road", "ship", "rest"]
