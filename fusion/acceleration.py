@@ -25,6 +25,7 @@ import numpy as np
 
 from fusion.jit import jit
 
+G0_MPS2 = 9.80665
 GPS_MAX_GAP_S = 3.0  # fixes further apart than this are not interpolated or differenced
 
 
@@ -49,6 +50,18 @@ def motion_envelope(m2_prev, y0, y1, y2, nu0, nu1, nu2, p_tilt, noise2, decay, i
 def acc_noise_variance(sigma_acc, m2, corr_s, dt):
     """R of the accelerometer measurement (g^2): white sensor noise plus coloured motion."""
     return sigma_acc * sigma_acc + m2 * 2.0 * corr_s / max(dt, 1e-6)
+
+
+@jit(inline=True)
+def lever_residual_g(lever_m, w, corr_s):
+    """The residual motion (g) an average over corr_s leaves when the sensor turns at w (rad/s)
+    about a point lever_m away: its velocity changes by about lever_m * |w| within the window, so
+    the averaged acceleration keeps about lever_m * |w| / corr_s. A hand turning slowly accelerates
+    little, so the average is nearly gravity; turning fast, less so. 0 when lever_m is 0."""
+    if not (lever_m > 0.0 and corr_s > 0.0):
+        return 0.0
+    rate = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    return lever_m * rate / (corr_s * G0_MPS2)
 
 
 def gps_speed_profile(t_s: np.ndarray, speed_mps: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:

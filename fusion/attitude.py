@@ -41,7 +41,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from fusion.acceleration import acc_noise_variance, motion_envelope
+from fusion.acceleration import acc_noise_variance, lever_residual_g, motion_envelope
 from fusion.ekf_model import transition
 from fusion.heading import field_norm_dip, heading_innovation, measured_north, orthonormalise, rotate_about
 from fusion.jit import jit
@@ -182,6 +182,11 @@ class FilterParams:
     smooth_lowpass_order: float = 2.0  # batch: 2 second-order Butterworth (as offline VQF), 1 first-order
     gyro_range_rps: float = math.inf  # a reading at or beyond this is saturated
     acc_noise_density_g: float = 0.00018  # g/sqrt(Hz): white noise, what remains of acc_noise_g standing still
+    motion_lever_m: float = (
+        0.0  # the averaged force's residual motion grows with the turn rate, as on a lever this long (0: off)
+    )
+    smooth_motion_acc_g: float = 0.0003  # batch, pass 2: motion floor of the zero-phase average (< 0: motion_acc_g)
+    smooth_motion_lever_m: float = 0.2  # batch, pass 2: motion_lever_m of the zero-phase average
     gps_speed_noise_mps: float = 0.1  # a fix's speed noise (receivers ~0.05); 0: no velocity difference
 
     def record(self) -> np.recarray:
@@ -255,7 +260,7 @@ def _step(s, P, w_in, y, mag, gps_speed, speed_is_ground, mref, dt, p, wk):
     by_velocity = s.clock_s - s.vel_update_t_s <= VEL_MAX_SPAN_S and not still
     if y0 == y0 and y1 == y1 and y2 == y2:
         y0, y1, y2 = _inertial_average(s, y0, y1, y2, gyro_bad or still)
-        if _accelerometer_update(s, P, y0, y1, y2, dt, still, by_velocity, p, wk.gain):  # eqs. (8), (13)
+        if _accelerometer_update(s, P, y0, y1, y2, s.rest_gyro, dt, still, by_velocity, p, wk.gain):  # eqs. (8), (13)
             flags |= F_ACC_USED
     if _velocity_difference(s, P, y, gps_speed, speed_is_ground, dt, gyro_bad, still, p, wk.gain):
         flags |= F_ACC_USED | F_GPS_COMP
@@ -562,7 +567,7 @@ def _inertial_average(s, y0, y1, y2, restart):
 
 
 @jit(inline=True)
-def _accelerometer_update(s, P, y0, y1, y2, dt, still, skip, p, k):
+def _accelerometer_update(s, P, y0, y1, y2, w, dt, still, skip, p, k):
     """Eqs. (8) and (13): y = C x + noise with C = [I 0]. R is white noise plus the motion the
     averaged force still carries (coloured, fusion.acceleration); a force more than acc_gate_g off
     1 g is no tilt measurement. r is renormalised and P projected after the update. True if used.
@@ -570,7 +575,8 @@ def _accelerometer_update(s, P, y0, y1, y2, dt, still, skip, p, k):
     Standing still the force is gravity and nothing else: the sample itself with the accelerometer's
     white noise (a calibration residual is the same in every sample: it moves the accelerometer's
     tilt, which the filter is to meet); no motion term, no memory of the braking.
-    skip: the GPS velocity difference measures the tilt instead (the motion envelope still follows)."""
+    skip: the GPS velocity difference measures the tilt instead (the motion envelope still follows).
+    w: the step's rate (rad/s), for the part of the residual motion that grows with it (`lever_residual_g`)."""
     x = s.x
     r = x[0:3]
     ny = math.sqrt(y0 * y0 + y1 * y1 + y2 * y2)
@@ -597,7 +603,10 @@ def _accelerometer_update(s, P, y0, y1, y2, dt, still, skip, p, k):
         )
         s.motion_m2 = m2
         corr = p.acc_corr_s if p.acc_corr_s > 0.0 else p.acc_lowpass_s
-        rvar = acc_noise_variance(p.acc_noise_g, m2 + p.motion_acc_g * p.motion_acc_g, corr, dt if dt > 0.0 else 1.0)
+        lever_g = lever_residual_g(p.motion_lever_m, w, corr)
+        rvar = acc_noise_variance(
+            p.acc_noise_g, m2 + p.motion_acc_g * p.motion_acc_g + lever_g * lever_g, corr, dt if dt > 0.0 else 1.0
+        )
     s.acc_var = rvar
     if skip or not (abs(ny - 1.0) <= p.acc_gate_g):
         return False

@@ -17,6 +17,7 @@ import numpy as np
 
 from fusion.attitude import (
     F_GYRO_BAD,
+    F_REST,
     F_STILL,
     G0,
     FilterParams,
@@ -159,6 +160,21 @@ def _lowpass_in_frame(y, qg, ok, coef, second_order, a, fwd, out):
             out[k, 2] = nan
 
 
+def rest_sums(y_g: np.ndarray, flags: np.ndarray) -> tuple[float, int]:
+    """The sum and count of the force's norm (g) where pass 1 found the sensor at rest (F_REST)."""
+    norm = np.linalg.norm(y_g[(flags & F_REST) != 0], axis=1)
+    norm = norm[np.isfinite(norm)]
+    return float(norm.sum()), int(norm.size)
+
+
+def rest_norm_g(total: float, count: int) -> float:
+    """What the accelerometer reads for 1 g: the mean norm of the force at rest (`rest_sums`), 1
+    without rest. A scale error the axes share (BROAD's trial 26 reads 1.005 g at rest) is not
+    motion: the average divided by it has norm 1 wherever the force is gravity, so pass 2's motion
+    envelope (|a| - 1)^2 sees only the motion. Its direction, the tilt measurement, is unchanged."""
+    return total / count if count > 0 else 1.0
+
+
 def held_gyro(gyro: np.ndarray) -> np.ndarray:
     """Missing readings replaced by the last present one (0 before any), as filter_step does."""
     bad = ~np.isfinite(gyro)
@@ -273,6 +289,7 @@ def estimate(
         tau_s = p.smooth_lowpass_s if p.smooth_lowpass_s > 0.0 else p.acc_lowpass_s
         order = 2 if p.smooth_lowpass_order == 2.0 else 1
         y2 = centred_average(t, y, out["qgs"], tau_s, (out["flags"] & F_GYRO_BAD) != 0, order)
+        y2 /= rest_norm_g(*rest_sums(y, out["flags"]))
         # standing still the sample is gravity: no average smears the braking into it. The sample
         # that ended each standing spell in pass 1 is kept raw too, so pass 2 leaves at the same one
         still1 = (out["flags"] & F_STILL) != 0
@@ -282,6 +299,7 @@ def estimate(
         prm2 = prm.copy()
         prm2["acc_corr_s"] = p.acc_corr_s if p.acc_corr_s > 0.0 else tau_s
         prm2["acc_lowpass_s"] = 1e-9
+        _pass2_motion(prm2, p)
         forward(
             t,
             gyro,
@@ -303,6 +321,13 @@ def estimate(
         )
         prm = prm2
         return _smoothed(t, gyro, prm, out)
+
+
+def _pass2_motion(prm2: np.recarray, p) -> None:
+    """Pass 2's motion noise: that of the zero-phase average (smooth_motion_*), not the causal one's."""
+    if p.smooth_motion_acc_g >= 0.0:
+        prm2["motion_acc_g"] = p.smooth_motion_acc_g
+    prm2["motion_lever_m"] = p.smooth_motion_lever_m
 
 
 def _smoothed(t: np.ndarray, gyro: np.ndarray, prm: np.recarray, out: dict) -> AttitudeEstimate:
@@ -355,11 +380,13 @@ class FixedLagSmoother:
         self._prm2 = self._prm.copy()
         self._prm2["acc_corr_s"] = p.acc_corr_s if p.acc_corr_s > 0.0 else self._tau_s
         self._prm2["acc_lowpass_s"] = 1e-9
+        _pass2_motion(self._prm2, p)
         self._lead_s = lead_s
         self._pass1 = new_state()
         self._pass2 = new_state()
         # the last lead_s of committed rows: t, force (g), pass 1's frame and flags
         self._tail = (np.empty(0), np.empty((0, 3)), np.empty((0, 4)), np.empty(0, dtype=np.int64))
+        self._rest_sum, self._rest_n = 0.0, 0  # the force's norm at rest over the committed rows (g)
 
     def window(
         self,
@@ -406,6 +433,13 @@ class FixedLagSmoother:
         y2_all = centred_average(
             t_all, y_all, np.concatenate([tq, qgs]), self._tau_s, (f_all & F_GYRO_BAD) != 0, self._order
         )
+        # the force's norm at rest over the committed rows and this window (the whole file's, given a
+        # lag longer than the file), as estimate() divides by it
+        total, count = rest_sums(y, flags)
+        y2_all /= rest_norm_g(self._rest_sum + total, self._rest_n + count)
+        own_total, own_count = rest_sums(y[:b], flags[:b])
+        self._rest_sum += own_total
+        self._rest_n += own_count
         still1 = (f_all & F_STILL) != 0
         raw = still1.copy()
         raw[1:] |= still1[:-1]
