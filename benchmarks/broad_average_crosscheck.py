@@ -60,6 +60,17 @@ def choose(table: dict, keys: list, training: list[str]):
     return min(keys, key=lambda k: np.mean([table[k][t] for t in training]))
 
 
+def print_leave_one_out(loo: dict, vqf: dict, names: list[str], digits: int) -> None:
+    """The leave-one-out table: each row's held-out figure per trial, then offline VQF's."""
+    print("\n### Leave-one-out over the 8 trials\n")
+    print("| batch | " + " | ".join(n[:2] for n in names) + " | mean | median |")
+    print("|---|" + "---|" * (len(names) + 2))
+    for k, v in list(loo.items()) + [("vqf offline", vqf)]:
+        x = np.array([v[n] for n in names])
+        cells = " | ".join(f"{e:.{digits}f}" for e in x)
+        print(f"| {k} | {cells} | **{x.mean():.4f}** | **{np.median(x):.4f}** |")
+
+
 def main() -> None:
     print(machine_line() + "\n")
     table, vqf, names = measure()
@@ -98,12 +109,7 @@ def main() -> None:
             cells.append(f"{np.mean(ref):.4f} / {np.median(ref):.4f}")
         chosen = "; ".join(f"{k}: order {p[0]}, tau {p[1]:g} s" for k, p in picks.items())
         print(f"| {fold} | {', '.join(short[t] for t in test)} | " + " | ".join(cells) + f" | {chosen} |")
-    print("\n### Leave-one-out over the 8 trials\n")
-    print("| batch | " + " | ".join(short[n] for n in names) + " | mean | median |")
-    print("|---|" + "---|" * (len(names) + 2))
-    for k, v in list(loo.items()) + [("vqf offline", vqf)]:
-        x = np.array([v[n] for n in names])
-        print(f"| {k} | " + " | ".join(f"{e:.3f}" for e in x) + f" | **{x.mean():.4f}** | **{np.median(x):.4f}** |")
+    print_leave_one_out(loo, vqf, names, digits=3)
 
 
 if __name__ == "__main__":

@@ -28,6 +28,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import numpy as np
 from accuracy import broad_trials, machine_line, tilt_rmse, up_in_sensor
+from broad_average_crosscheck import print_leave_one_out
 from broad_diagnosis import moving_average, tilt_error_deg
 from broad_heldout import folds, reference_up
 
@@ -134,12 +135,7 @@ def main() -> None:
             cells.append(f"{np.mean(ref):.4f} / {np.median(ref):.4f}")
         chosen = f"floor {pick[0]:g} g, lever {pick[1]:g} m"
         print(f"| {fold} | {', '.join(short[t] for t in test)} | " + " | ".join(cells) + f" | {chosen} |")
-    print("\n### Leave-one-out over the 8 trials\n")
-    print("| batch | " + " | ".join(short[n] for n in names) + " | mean | median |")
-    print("|---|" + "---|" * (len(names) + 2))
-    for k, v in list(loo.items()) + [("vqf offline", vqf)]:
-        x = np.array([v[n] for n in names])
-        print(f"| {k} | " + " | ".join(f"{e:.4f}" for e in x) + f" | **{x.mean():.4f}** | **{np.median(x):.4f}** |")
+    print_leave_one_out(loo, vqf, names, digits=4)
 
 
 if __name__ == "__main__":
