@@ -214,6 +214,11 @@ class FilterParams:
             gyro_bias_walk=math.radians(0.005),
             gyro_range_rps=math.radians(hardware.GYRO_RANGE_DPS),
             acc_noise_density_g=0.00017,
+            # a vehicle's average keeps the vehicle's own speed changes (dv / tau), not a hand's: pass 2
+            # keeps the live filter's floor. BROAD's hand-held choice (FilterParams' defaults) took the
+            # mountain road's batch pitch from 0.27 to 0.44-0.48 deg (docs/benchmarks/fusion.md)
+            smooth_motion_acc_g=-1.0,
+            smooth_motion_lever_m=0.0,
         )
         values.update(overrides)
         return cls(**values)
