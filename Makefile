@@ -25,7 +25,7 @@ TYPECHECK := tests/frontend/typecheck
 browser:
 	@[ -x /usr/bin/chromium ] && [ -x /usr/bin/firefox-esr ] || { $(SUDO) apt-get update && $(SUDO) env DEBIAN_FRONTEND=noninteractive apt-get install -y chromium firefox-esr; }
 	@[ -d $(FIREFOX_CHECK)/node_modules/puppeteer-core ] || npm ci --prefix $(FIREFOX_CHECK) --no-audit --no-fund
-	@[ -d $(TYPECHECK)/node_modules/typescript ] || npm ci --prefix $(TYPECHECK) --no-audit --no-fund
+	@[ -d $(TYPECHECK)/node_modules/esbuild ] || npm ci --prefix $(TYPECHECK) --no-audit --no-fund
 
 # frontend/types/openapi.d.ts from the API's schema, after a change to the API (the test suite
 # fails until this is run and frontend/js type-checks again)

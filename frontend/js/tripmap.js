@@ -7,7 +7,7 @@
 // canvas renderer (many vertices, one element), the trip's lines and markers to SVG, so tests
 // and people can find them in the DOM.
 
-import * as L from "../vendor/leaflet/leaflet-src.esm.js";
+import * as L from "../vendor/leaflet/leaflet.esm.min.js";
 import { esc } from "./format.js";
 import { COARSE_MIN_POPULATION, FINE_ZOOM, basemapIn, boxOfBounds, cutBox, within } from "./basemap.js";
 

@@ -16,6 +16,10 @@ from frontend_testkit import upload, wait_job
 pytestmark = pytest.mark.browser
 
 TILES = Path(__file__).resolve().parents[2] / "frontend" / "vendor" / "basemap" / "cut"
+# the trip page's scripts, decoded, on a cold visit (the page's own code, Leaflet minified,
+# openapi-fetch, lineclip; not the basemap worker's): 344 kB in 31 files on 2026-12-24, 619 kB
+# with Leaflet's unminified build; the bound leaves room for the page's own code to grow, not for the source build
+SCRIPT_BYTES_MAX = 450_000
 TRIP_DRAWN = "() => !!(window.mrec && window.mrec.trip && window.mrec.trip.map.basemap)"
 
 
@@ -85,8 +89,16 @@ def test_the_trip_page_loads_only_its_code_and_a_second_visit_fetches_no_static_
     rp.page.wait_for_function(TRIP_DRAWN)
     loaded = first.urls()
     assert any(u.endswith("/js/trip.js") for u in loaded) and any("leaflet" in u for u in loaded)
-    for code in ("viewer3d.js", "charts.js", "uPlot.esm.js", "recording.js", "live.js"):
+    for code in ("viewer3d.js", "charts.js", "uPlot.esm.js", "recording.js", "live.js", "leaflet-src.esm.js"):
         assert not any(u.endswith(code) for u in loaded), f"the trip page loaded {code}"
+    # Leaflet minified (vendor/leaflet/minify.mjs): 149 kB to parse instead of 425 kB
+    assert any(u.endswith("/vendor/leaflet/leaflet.esm.min.js") for u in loaded), loaded
+    script_bytes = rp.page.evaluate(
+        "() => performance.getEntriesByType('resource')"
+        ".filter((e) => e.name.endsWith('.js')).reduce((sum, e) => sum + e.decodedBodySize, 0)"
+    )
+    print(f"trip page, cold: {sum(u.endswith('.js') for u in loaded)} scripts, {script_bytes} bytes of script")
+    assert script_bytes < SCRIPT_BYTES_MAX, script_bytes
     # the page's files are under one release path, cached for good (the basemap's worker too)
     scripts = [u for u in loaded if u.endswith(".js")]
     assert scripts and all("/r/" in u for u in scripts), scripts
@@ -125,6 +137,7 @@ def test_the_fleet_page_loads_no_map_and_no_3d_viewer(server, make_page):
     rp.page.wait_for_selector("#boards .body .empty, #boards-table")
     for code in (
         "leaflet-src.esm.js",
+        "leaflet.esm.min.js",
         "countries-50m.json",
         "countries-110m.json",
         "viewer3d.js",
