@@ -158,20 +158,17 @@ def smooth(t, gyro, prm, xs, ps, ns, phs, psi_pred, ph_pred, psi_out, ph_out, fl
                 for q in range(6):
                     s += gt[q, i] * d[q, j]
                 tmp[i, j] = s
+        # written straight into the stored sample (its filtered values are in pf and xs[k] already)
+        pk = ps[k]
         for i in range(6):
-            xp[i] = xs[k, i]
             for j in range(i, 6):
                 s = 0.0
                 for q in range(6):
                     s += tmp[i, q] * gt[q, j]
                 v = pf[i, j] + s
-                pa[i, j] = v
-                pa[j, i] = v
-        project_to_sphere(xp[0:3], pa)
-        for i in range(6):
-            xs[k, i] = xp[i]
-            for j in range(6):
-                ps[k, i, j] = pa[i, j]
+                pk[i, j] = v
+                pk[j, i] = v
+        project_to_sphere(xs[k, 0:3], pk)
         # heading: scalar RTS on the angle
         g = phs[k] / ph_pred[k + 1] if ph_pred[k + 1] > 0.0 else 0.0
         psi_out[k] = _wrap(psi_f + g * _wrap(psi_out[k + 1] - psi_pred[k + 1]))
