@@ -31,6 +31,7 @@ SMOOTH_WORK_DTYPE = np.dtype(
         ("dx", "f8", (6,)),
         ("u", "f8", (3,)),
         ("inv_diag", "f8", (6,)),  # reciprocals of the Cholesky factor's diagonal
+        ("row", "f8", (6,)),  # one row of G dx or of G D G^T
     ]
 )
 
@@ -56,17 +57,52 @@ def _chol_solve6(a, bmat, out, inv):
             for p in range(j):
                 s2 -= a[i, p] * a[j, p]
             a[i, j] = s2 * rd
-    for c in range(6):
-        for i in range(6):
-            s = bmat[i, c]
-            for p in range(i):
-                s -= a[i, p] * out[p, c]
-            out[i, c] = s * inv[i]
-        for i in range(5, -1, -1):
-            s = out[i, c]
-            for p in range(i + 1, 6):
-                s -= a[p, i] * out[p, c]
-            out[i, c] = s * inv[i]
+    # both substitutions row by row for the six right-hand sides together: six independent sums
+    # in registers instead of one column's chain after another (each sums the same terms in the
+    # same order as before, so the result is the same to the bit)
+    for i in range(6):
+        s0, s1, s2, s3, s4, s5 = bmat[i, 0], bmat[i, 1], bmat[i, 2], bmat[i, 3], bmat[i, 4], bmat[i, 5]
+        for p in range(i):
+            s0, s1, s2, s3, s4, s5 = _minus_scaled_row(s0, s1, s2, s3, s4, s5, a[i, p], out, p)
+        _store_row(out, i, s0, s1, s2, s3, s4, s5, inv[i])
+    for i in range(5, -1, -1):
+        s0, s1, s2, s3, s4, s5 = out[i, 0], out[i, 1], out[i, 2], out[i, 3], out[i, 4], out[i, 5]
+        for p in range(i + 1, 6):
+            s0, s1, s2, s3, s4, s5 = _minus_scaled_row(s0, s1, s2, s3, s4, s5, a[p, i], out, p)
+        _store_row(out, i, s0, s1, s2, s3, s4, s5, inv[i])
+
+
+@jit(inline=True)
+def _minus_scaled_row(s0, s1, s2, s3, s4, s5, f, out, p):
+    """(s0 - f out[p, 0], ..., s5 - f out[p, 5]): one term of six substitution sums."""
+    return (
+        s0 - f * out[p, 0],
+        s1 - f * out[p, 1],
+        s2 - f * out[p, 2],
+        s3 - f * out[p, 3],
+        s4 - f * out[p, 4],
+        s5 - f * out[p, 5],
+    )
+
+
+@jit(inline=True)
+def _store_row(out, i, s0, s1, s2, s3, s4, s5, scale):
+    out[i, 0] = s0 * scale
+    out[i, 1] = s1 * scale
+    out[i, 2] = s2 * scale
+    out[i, 3] = s3 * scale
+    out[i, 4] = s4 * scale
+    out[i, 5] = s5 * scale
+
+
+@jit(inline=True)
+def _weighted_rows(w0, w1, w2, w3, w4, w5, rows, out):
+    """out[j] = w0 rows[0, j] + ... + w5 rows[5, j], summed in that order from 0.0 (as a running
+    sum over the rows would), the six columns' sums independent of each other."""
+    for j in range(6):
+        out[j] = (
+            ((((0.0 + w0 * rows[0, j]) + w1 * rows[1, j]) + w2 * rows[2, j]) + w3 * rows[3, j]) + w4 * rows[4, j]
+        ) + w5 * rows[5, j]
 
 
 @jit
@@ -146,26 +182,21 @@ def smooth(t, gyro, prm, xs, ps, ns, phs, psi_pred, ph_pred, psi_out, ph_out, fl
                     v += c * rp[i] * rp[j]
                 d[i, j] = v
         _chol_solve6(pa, tmp, gt, sc.inv_diag)  # G^T = pa^-1 Phi pf
+        # x_s = x_f + G dx (G dx = dx^T G^T, the rows of G^T weighted by dx)
+        row = sc.row
+        _weighted_rows(dx[0], dx[1], dx[2], dx[3], dx[4], dx[5], gt, row)
         for i in range(6):
-            s = 0.0
-            for j in range(6):
-                s += gt[j, i] * dx[j]
-            xs[k, i] += s
-        # P_s = pf + G D G^T: tmp = G D, then the upper triangle of tmp G^T (symmetric), mirrored
+            xs[k, i] += row[i]
+        # P_s = pf + G D G^T: tmp = G D (row i: D's rows weighted by G^T's column i), then the
+        # upper triangle of tmp G^T (symmetric), mirrored
         for i in range(6):
-            for j in range(6):
-                s = 0.0
-                for q in range(6):
-                    s += gt[q, i] * d[q, j]
-                tmp[i, j] = s
+            _weighted_rows(gt[0, i], gt[1, i], gt[2, i], gt[3, i], gt[4, i], gt[5, i], d, tmp[i])
         # written straight into the stored sample (its filtered values are in pf and xs[k] already)
         pk = ps[k]
         for i in range(6):
+            _weighted_rows(tmp[i, 0], tmp[i, 1], tmp[i, 2], tmp[i, 3], tmp[i, 4], tmp[i, 5], gt, row)
             for j in range(i, 6):
-                s = 0.0
-                for q in range(6):
-                    s += tmp[i, q] * gt[q, j]
-                v = pf[i, j] + s
+                v = pf[i, j] + row[j]
                 pk[i, j] = v
                 pk[j, i] = v
         project_to_sphere(xs[k, 0:3], pk)
