@@ -43,11 +43,10 @@ def _trip_columns(seed: int = 3):
     return spans, np.vstack(acc), np.vstack(gyro), np.concatenate(roll), np.concatenate(pitch), np.concatenate(speed)
 
 
-def test_legs_of_rest_road_ship_rest():
-    spans, acc, gyro, roll, pitch, speed = _trip_columns()
-    n = acc.shape[0]
+def _detect_trip(acc, gyro, roll, pitch, speed):
+    """The trip's columns as one segment with a fix at Taiyuan on every record, detected."""
     seg = segment(
-        n,
+        acc.shape[0],
         acc=acc,
         gyro_dps=gyro,
         roll_deg=roll,
@@ -58,7 +57,12 @@ def test_legs_of_rest_road_ship_rest():
         lat_deg=37.87,
         lon_deg=112.55,
     )
-    rep = detect([seg], DetectionConfig(place_names=False))
+    return detect([seg], DetectionConfig(place_names=False))
+
+
+def test_legs_of_rest_road_ship_rest():
+    spans, acc, gyro, roll, pitch, speed = _trip_columns()
+    rep = _detect_trip(acc, gyro, roll, pitch, speed)
     assert [leg.mode for leg in rep.legs] == ["rest", "road", "ship", "rest"]
     ends = np.cumsum([s for _, s in spans])
     # activity and vibration are read over +-2 s; a seaway's roll over +-30 s (its periods are
@@ -92,17 +96,5 @@ def test_legs_of_a_box_upside_down():
     rng = np.random.default_rng(5)
     roll_upside_down = (roll + 180.0 + rng.normal(0.0, 0.2, roll.size) + 180.0) % 360.0 - 180.0
     acc = acc * np.array([1.0, 1.0, -1.0])  # the accelerometer reads -g on Z
-    seg = segment(
-        acc.shape[0],
-        acc=acc,
-        gyro_dps=gyro,
-        roll_deg=roll_upside_down,
-        pitch_deg=pitch,
-        speed_mps=speed,
-        utc0_ms=1.78e12,
-        gps_valid=1.0,
-        lat_deg=37.87,
-        lon_deg=112.55,
-    )
-    rep = detect([seg], DetectionConfig(place_names=False))
+    rep = _detect_trip(acc, gyro, roll_upside_down, pitch, speed)
     assert [leg.mode for leg in rep.legs] == ["rest", "road", "ship", "rest"]

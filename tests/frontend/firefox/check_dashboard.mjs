@@ -3,16 +3,10 @@
 // Prints one JSON line for tests/frontend/test_firefox.py to judge.
 // Usage: node check_dashboard.mjs BASE_URL RECORDING_ID SCREENSHOT_DIR [SIGN_IN_URL]
 // (SIGN_IN_URL: a one-time sign-in link, visited first so the pages are signed in)
-import puppeteer from "puppeteer-core";
-import { FIREFOX_PREFS } from "./firefox_prefs.mjs";
+import { launchFirefox } from "./firefox.mjs";
 
 const [base, recordingId, shots, signIn] = process.argv.slice(2);
-const browser = await puppeteer.launch({
-  browser: "firefox",
-  executablePath: "/usr/bin/firefox-esr",
-  headless: true,
-  extraPrefsFirefox: FIREFOX_PREFS,
-});
+const browser = await launchFirefox();
 const result = { errors: [], error_steps: [], outside: [] };
 let step = "sign-in"; // which step of the walk each error was reported in (result.error_steps)
 try {

@@ -3,16 +3,10 @@
 // row selects it on the map and moves the time axis's cursor to it (a second row moves it again).
 // Prints one JSON line for tests/frontend/test_firefox.py to judge.
 // Usage: node check_trip.mjs BASE_URL DUMP_ID SCREENSHOT_DIR SIGN_IN_URL
-import puppeteer from "puppeteer-core";
-import { FIREFOX_PREFS } from "./firefox_prefs.mjs";
+import { launchFirefox } from "./firefox.mjs";
 
 const [base, dumpId, shots, signIn] = process.argv.slice(2);
-const browser = await puppeteer.launch({
-  browser: "firefox",
-  executablePath: "/usr/bin/firefox-esr",
-  headless: true,
-  extraPrefsFirefox: FIREFOX_PREFS,
-});
+const browser = await launchFirefox();
 const result = { errors: [], outside: [], cursor_x: [] };
 try {
   const page = await browser.newPage();
