@@ -60,6 +60,17 @@ def choose(table: dict, keys: list, training: list[str]):
     return min(keys, key=lambda k: np.mean([table[k][t] for t in training]))
 
 
+def held_out_cells(cols: dict, ref: list, loo: dict, test: list[str], digits: int) -> list[str]:
+    """One fold's table cells (each column's held-out figure, then offline VQF's); a fold that holds
+    out one trial also fills that trial's leave-one-out entry."""
+    if len(test) == 1:
+        for k in loo:
+            loo[k][test[0]] = cols[k][0]
+        return [f"{cols[k][0]:.{digits}f}" for k in loo] + [f"{ref[0]:.{digits}f}"]
+    cells = [f"{np.mean(cols[k]):.4f} / {np.median(cols[k]):.4f}" for k in loo]
+    return cells + [f"{np.mean(ref):.4f} / {np.median(ref):.4f}"]
+
+
 def print_leave_one_out(loo: dict, vqf: dict, names: list[str], digits: int) -> None:
     """The leave-one-out table: each row's held-out figure per trial, then offline VQF's."""
     print("\n### Leave-one-out over the 8 trials\n")
@@ -99,14 +110,7 @@ def main() -> None:
             "order chosen": choose(table, list(table), train),
         }
         cols = {k: [table[p][t] for t in test] for k, p in picks.items()}
-        ref = [vqf[t] for t in test]
-        if len(test) == 1:
-            for k in loo:
-                loo[k][test[0]] = cols[k][0]
-            cells = [f"{cols[k][0]:.3f}" for k in loo] + [f"{ref[0]:.3f}"]
-        else:
-            cells = [f"{np.mean(cols[k]):.4f} / {np.median(cols[k]):.4f}" for k in loo]
-            cells.append(f"{np.mean(ref):.4f} / {np.median(ref):.4f}")
+        cells = held_out_cells(cols, [vqf[t] for t in test], loo, test, digits=3)
         chosen = "; ".join(f"{k}: order {p[0]}, tau {p[1]:g} s" for k, p in picks.items())
         print(f"| {fold} | {', '.join(short[t] for t in test)} | " + " | ".join(cells) + f" | {chosen} |")
     print_leave_one_out(loo, vqf, names, digits=3)

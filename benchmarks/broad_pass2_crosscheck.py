@@ -28,7 +28,7 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import numpy as np
 from accuracy import broad_trials, machine_line, tilt_rmse, up_in_sensor
-from broad_average_crosscheck import print_leave_one_out
+from broad_average_crosscheck import held_out_cells, print_leave_one_out
 from broad_diagnosis import moving_average, tilt_error_deg
 from broad_heldout import folds, reference_up
 
@@ -125,14 +125,7 @@ def main() -> None:
     for fold, train, test in folds(names):
         pick = min(keys, key=lambda k: np.mean([table[k][t] for t in train]))
         cols = {"mrec batch, chosen": [table[pick][t] for t in test], "before": [table[(0.01, 0.0)][t] for t in test]}
-        ref = [vqf[t] for t in test]
-        if len(test) == 1:
-            for k in loo:
-                loo[k][test[0]] = cols[k][0]
-            cells = [f"{cols[k][0]:.4f}" for k in loo] + [f"{ref[0]:.4f}"]
-        else:
-            cells = [f"{np.mean(cols[k]):.4f} / {np.median(cols[k]):.4f}" for k in loo]
-            cells.append(f"{np.mean(ref):.4f} / {np.median(ref):.4f}")
+        cells = held_out_cells(cols, [vqf[t] for t in test], loo, test, digits=4)
         chosen = f"floor {pick[0]:g} g, lever {pick[1]:g} m"
         print(f"| {fold} | {', '.join(short[t] for t in test)} | " + " | ".join(cells) + f" | {chosen} |")
     print_leave_one_out(loo, vqf, names, digits=4)

@@ -3,7 +3,7 @@
 // Prints one JSON line for tests/frontend/test_firefox.py to judge.
 // Usage: node check_dashboard.mjs BASE_URL RECORDING_ID SCREENSHOT_DIR [SIGN_IN_URL]
 // (SIGN_IN_URL: a one-time sign-in link, visited first so the pages are signed in)
-import { launchFirefox } from "./firefox.mjs";
+import { closeKeepingShownErrors, launchFirefox } from "./firefox.mjs";
 
 const [base, recordingId, shots, signIn] = process.argv.slice(2);
 const browser = await launchFirefox();
@@ -62,9 +62,6 @@ try {
 } catch (e) {
   result.failure = String(e);
 } finally {
-  // what the pages reported while they were shown: closing the browser cuts their requests
-  const shown = [...result.errors];
-  await browser.close();
-  result.errors = shown;
+  await closeKeepingShownErrors(browser, result);
 }
 console.log(JSON.stringify(result));

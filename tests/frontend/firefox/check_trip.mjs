@@ -3,7 +3,7 @@
 // row selects it on the map and moves the time axis's cursor to it (a second row moves it again).
 // Prints one JSON line for tests/frontend/test_firefox.py to judge.
 // Usage: node check_trip.mjs BASE_URL DUMP_ID SCREENSHOT_DIR SIGN_IN_URL
-import { launchFirefox } from "./firefox.mjs";
+import { closeKeepingShownErrors, launchFirefox } from "./firefox.mjs";
 
 const [base, dumpId, shots, signIn] = process.argv.slice(2);
 const browser = await launchFirefox();
@@ -53,8 +53,6 @@ try {
 } catch (e) {
   result.failure = String(e);
 } finally {
-  const shown = [...result.errors];
-  await browser.close();
-  result.errors = shown;
+  await closeKeepingShownErrors(browser, result);
 }
 console.log(JSON.stringify(result));

@@ -21,3 +21,11 @@ export function launchFirefox() {
     extraPrefsFirefox: FIREFOX_PREFS,
   });
 }
+
+// Closes the browser and keeps only what the pages reported while they were shown: closing the
+// browser cuts their requests, and the errors that makes are the walk's, not the pages'.
+export async function closeKeepingShownErrors(browser, result) {
+  const shown = [...result.errors];
+  await browser.close();
+  result.errors = shown;
+}
