@@ -88,9 +88,10 @@ def true_airspeed_mps(dp_pa, pressure_pa, temp_c) -> np.ndarray:
     p = np.asarray(pressure_pa, dtype=np.float64)
     T = np.asarray(temp_c, dtype=np.float64) + KELVIN
     k = (GAMMA - 1.0) / GAMMA
-    with np.errstate(invalid="ignore"):
-        ratio = np.maximum(dp, 0.0) / p + 1.0
-        v2 = 2.0 / k * R_DRY * T * (ratio**k - 1.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        # ratio^k - 1 as expm1(k log1p(dp / p)): the difference of two numbers near 1 lost about
+        # log10(p / dp) digits at low dp, and with them the agreement of any two pow implementations
+        v2 = 2.0 / k * R_DRY * T * np.expm1(k * np.log1p(np.maximum(dp, 0.0) / p))
     return np.sqrt(np.maximum(v2, 0.0))
 
 
@@ -354,6 +355,5 @@ def floored_airspeed_of_one_mps(dp_corrected_pa: float, pressure_pa: float, temp
         alt_m = T0_K / LAPSE_K_PER_M * (1.0 - (pressure_pa / P0_PA) ** (1.0 / _EXP))
         temp = T0_K - LAPSE_K_PER_M * alt_m - KELVIN
     k = (GAMMA - 1.0) / GAMMA
-    ratio = max(dp_corrected_pa, 0.0) / pressure_pa + 1.0
-    v2 = 2.0 / k * R_DRY * (temp + KELVIN) * (ratio**k - 1.0)
+    v2 = 2.0 / k * R_DRY * (temp + KELVIN) * math.expm1(k * math.log1p(max(dp_corrected_pa, 0.0) / pressure_pa))
     return math.sqrt(v2) if v2 > 0.0 else (v2 if v2 != v2 else 0.0)
