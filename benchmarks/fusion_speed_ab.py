@@ -8,6 +8,10 @@ turns, one run each, A B A B ..., on the same synthetic recording as benchmarks/
 the best and the median of each, samples per second, and their ratio, by the wall clock and by
 the CPU time of the worker (time.process_time: what the run cost, whatever else ran meanwhile).
 
+The jobs: the kernel alone, `estimate` forward and batch, and the forward paths a CSV takes
+(`fuse(smooth=False)`, `ChunkedFusion`: `mrec fuse --csv --forward-only`'s engine) on that recording
+and on one standing still with the board's gyro noise (where the learnt figure moves each second).
+
 Run: .venv/bin/python benchmarks/fusion_speed_ab.py BEFORE_DIR AFTER_DIR [--rounds 15]
 (e.g. BEFORE_DIR an export of main: git archive main | tar -x -C /tmp/main)
 """
@@ -33,13 +37,31 @@ except ImportError:  # before estimate had its own module
     from fusion.attitude import estimate
 n, rate = int(sys.argv[2]), float(sys.argv[3])
 t, w, acc, mag, _ = fusion_speed.recording(n, rate)
+import math
+import numpy as np
+from fusion.chunked import ChunkedFusion
+from fusion.pipeline import fuse
+from fusion.samples import Samples
+moving = Samples(t_s=t, gyro_rps=w, acc_mps2=acc, mag_ut=mag)
+rng = np.random.default_rng(2)  # standing still with the board's gyro noise: the learnt figure moves each second
+still = Samples(
+    t_s=t,
+    gyro_rps=rng.normal(0.0, math.radians(0.1) * math.sqrt(rate), (n, 3)),
+    acc_mps2=np.array([0.0, 0.0, 9.80665]) + rng.normal(0.0, 0.01, (n, 3)),
+    mag_ut=mag,
+)
 jobs = {
     "kernel": lambda: fusion_speed.kernel(t, w, acc, mag),
     "forward": lambda: estimate(t, w, acc, mag, smooth_pass=False),
     "batch": lambda: estimate(t, w, acc, mag, smooth_pass=True),
+    # the forward paths a CSV takes (where the gyro's noise is learnt at rest, fusion.stillness.RestNoise)
+    "fuse-forward": lambda: fuse(moving, smooth=False),
+    "chunked": lambda: ChunkedFusion().push(moving),
+    "fuse-forward-still": lambda: fuse(still, smooth=False),
+    "chunked-still": lambda: ChunkedFusion().push(still),
 }
-for job in jobs.values():
-    job()
+for name in sys.argv[4].split(","):  # warm (compile or load) only what is asked for
+    jobs[name]()
 print("ready", flush=True)
 for line in sys.stdin:
     job = jobs[line.strip()]
@@ -49,10 +71,10 @@ for line in sys.stdin:
 """
 
 
-def start(root: str, n: int, rate: float, cache: str) -> subprocess.Popen:
+def start(root: str, n: int, rate: float, cache: str, jobs: str) -> subprocess.Popen:
     env = dict(os.environ, NUMBA_CACHE_DIR=cache)
     proc = subprocess.Popen(
-        [sys.executable, "-c", WORKER, os.path.abspath(root), str(n), str(rate)],
+        [sys.executable, "-c", WORKER, os.path.abspath(root), str(n), str(rate), jobs],
         env=env,
         stdin=subprocess.PIPE,
         stdout=subprocess.PIPE,
@@ -79,7 +101,11 @@ def main() -> None:
     ap.add_argument("--rounds", type=int, default=15)
     ap.add_argument("--samples", type=int, default=360_000)
     ap.add_argument("--rate", type=float, default=100.0)
-    ap.add_argument("--jobs", default="kernel,forward,batch")
+    ap.add_argument(
+        "--jobs",
+        default="kernel,forward,batch",
+        help="of kernel, forward, batch, fuse-forward, chunked, fuse-forward-still, chunked-still",
+    )
     args = ap.parse_args()
     caches = [
         os.path.join(
@@ -90,7 +116,7 @@ def main() -> None:
     procs = []
     try:
         for d, c in zip((args.before, args.after), caches):
-            procs.append(start(d, args.samples, args.rate, c))
+            procs.append(start(d, args.samples, args.rate, c, args.jobs))
         print(
             f"{args.samples:,} samples at {args.rate:g} Hz, {args.rounds} rounds A B A B ...; "
             f"load average before {' '.join(f'{v:.1f}' for v in os.getloadavg())}"

@@ -54,6 +54,18 @@ class ChunkedFusion:
         return self.engine.declination_deg
 
     @property
+    def gyro_noise_density(self) -> float:
+        """The gyro's noise density (rad/s/sqrt(Hz)) the filter uses now (fusion.stillness.RestNoise:
+        a CSV's gyro, `FilterParams.gyro_noise_from_rest`, is learnt where it stands still)."""
+        return self.engine.gyro_noise_density
+
+    @property
+    def gyro_noise_raised_at_s(self) -> float | None:
+        """The time after which the learnt figure first raised the given one (None: never)."""
+        rest = self.engine.rest_noise
+        return None if rest is None else rest.raised_at_s
+
+    @property
     def altitude_reference(self) -> str | None:
         """What the altitude is referenced to (None until the first fix or the wait decides it)."""
         return self.engine.reference()

@@ -49,6 +49,7 @@ from fusion.attitude import F_REST, G0, FilterParams, _step, new_state, paper_he
 from fusion.columns import FUSED_COLUMNS
 from fusion.jit import NUMBA_ENABLED, jit
 from fusion.pipeline import HEADING_UNKNOWN_STD_DEG
+from fusion.stillness import RestNoise
 from fusion.track import MAX_GAP_S, WGS84_A_M, WGS84_E2, CausalTrack
 
 REFERENCE_WAIT_S = 5.0  # time to wait for a first fix before the host clock and the standard atmosphere hold
@@ -335,6 +336,9 @@ class LiveChunk:
         """p_ref_pa: a sea-level pressure to reference the altitude to from the first sample (a live
         session's previous run); hide_unknown_heading: the batch's heading rule (False: the live page's)."""
         self._prm = params.record()
+        # a figure not known (a CSV's gyro) is learnt where the samples stand still, as they come
+        self.rest_noise = RestNoise(params.gyro_noise_density) if params.gyro_noise_from_rest else None
+        self._noise_changes: list[tuple[int, float]] = []  # this batch's (sample, density), fusion.stillness
         self._hide_unknown_heading = bool(hide_unknown_heading)
         self._st, self._P, self._work = new_state()
         if NUMBA_ENABLED:  # the compiled code reads fields itself: plain arrays type faster than recarrays
@@ -360,6 +364,11 @@ class LiveChunk:
     def declination_deg(self) -> float | None:
         return None if self._declination_rad is None else math.degrees(self._declination_rad)
 
+    @property
+    def gyro_noise_density(self) -> float:
+        """The gyro's noise density (rad/s/sqrt(Hz)) the filter uses now: as given, or learnt at rest."""
+        return float(self._prm["gyro_noise_density"][0])
+
     def push(self, t: np.ndarray, si: dict[str, np.ndarray], at: list[int], gps: dict[str, np.ndarray] | None):
         """The fused block (len(FUSED_COLUMNS), n) of a batch (row 1, utc_ms, left to the caller).
 
@@ -375,6 +384,8 @@ class LiveChunk:
             self._started = True
             self.state[S_T_FIRST] = t[0]
         out = np.empty((len(FUSED_COLUMNS), n))
+        if self.rest_noise is not None:
+            self._noise_changes = self.rest_noise.feed(t, si["gyro_rps"], si["acc_mps2"])
         events = [k for j, k in enumerate(at) if gps is not None and (_is_fix(gps, j) or _has_speed(gps, j))]
         if self._tail.shape[1] < int(self.state[S_TAIL_N]) + n:  # room for the batch beside the tail
             grown = np.empty((3, 2 * (int(self.state[S_TAIL_N]) + n)))
@@ -382,6 +393,7 @@ class LiveChunk:
             self._tail = grown
         if not events:
             self._fuse(t, 0, n, math.nan, 1.0, False, si, out)
+            self._set_gyro_noise(n)
             return out
         row = {k: j for j, k in enumerate(at)}
         fixes = [k for k in events if _is_fix(gps, row[k])]
@@ -399,9 +411,25 @@ class LiveChunk:
                     self._mref[0, 2] = self._declination_rad
                 self._at_fix(t, a, si, gps, row[a])
             self._fuse(t, a, b, gps0, ground0, fix0, si, out)
+        self._set_gyro_noise(n)
         return out
 
+    def _set_gyro_noise(self, upto: int) -> None:
+        """The gyro's noise figure (fusion.stillness.RestNoise) as it holds from sample `upto` on."""
+        while self._noise_changes and self._noise_changes[0][0] <= upto:
+            self._prm["gyro_noise_density"][0] = self._noise_changes.pop(0)[1]
+
     def _fuse(self, t, a, b, gps0, ground0, fix0, si, out):
+        """Samples a..b-1, cut where the gyro's learnt noise figure changes (the filter reads it each step)."""
+        self._set_gyro_noise(a)
+        while self._noise_changes and self._noise_changes[0][0] < b:
+            cut = self._noise_changes[0][0]
+            self._fuse_piece(t, a, cut, gps0, ground0, fix0, si, out)
+            self._set_gyro_noise(cut)
+            a, gps0, ground0, fix0 = cut, math.nan, 1.0, False
+        self._fuse_piece(t, a, b, gps0, ground0, fix0, si, out)
+
+    def _fuse_piece(self, t, a, b, gps0, ground0, fix0, si, out):
         fuse_piece(
             t,
             a,

@@ -11,21 +11,21 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import numpy as np
 
 from fusion import airdata, geomag
 from fusion.acceleration import flying_at, gps_speed_profile, speed_along_x, vehicle_acceleration
-from fusion.attitude import STILL_SPEED_MPS, FilterParams
+from fusion.attitude import STILL_SPEED_MPS, FilterParams, new_state
 from fusion.calibration import Calibration
 from fusion.columns import FUSED_COLUMNS
 from fusion.conversion import samples_from_segment
-from fusion.estimation import AttitudeEstimate, estimate
+from fusion.estimation import AttitudeEstimate, _filter_inputs, estimate, forward_estimate
 from fusion.euler import people_angles_deg, tilt_std_deg
 from fusion.motion_model import resolved
 from fusion.samples import Samples
-from fusion.stillness import gyro_noise_density_at_rest
+from fusion.stillness import RestNoise, gyro_noise_density_at_rest
 from fusion.track import track
 from ingest.records import Segment
 
@@ -161,6 +161,45 @@ def batch_params(samples: Samples, params: FilterParams | None) -> FilterParams:
     return p
 
 
+def forward_estimate_learning(
+    t_s: np.ndarray,
+    gyro_rps: np.ndarray,
+    acc_mps2: np.ndarray,
+    mag_ut: np.ndarray | None = None,
+    gps_speed_mps: np.ndarray | None = None,
+    mag_reference: np.ndarray | None = None,
+    params: FilterParams | None = None,
+    speed_is_ground: np.ndarray | None = None,
+) -> tuple[AttitudeEstimate, float]:
+    """`estimate(smooth_pass=False)` as the live filter runs it: where params leave the gyro's noise
+    to the data (gyro_noise_from_rest), its figure learnt as the samples come
+    (fusion.stillness.RestNoise) and changed where the live engine changes it, so the numbers are
+    fusion.stream's and fusion.chunked's. Returns the estimate and the figure at the end."""
+    p = params or FilterParams()
+    t, gyro, y, mag, gps, ground, mref = _filter_inputs(
+        t_s, gyro_rps, acc_mps2, mag_ut, gps_speed_mps, mag_reference, speed_is_ground
+    )
+    n = t.shape[0]
+    changes = RestNoise(p.gyro_noise_density).feed(t, gyro, acc_mps2) if p.gyro_noise_from_rest else []
+    prm, state = p.record(), new_state()
+    cuts = [0] + [k for k, _ in changes if k < n] + [n]
+    densities = [p.gyro_noise_density] + [d for k, d in changes]
+    parts = []
+    for a, b, density in zip(cuts[:-1], cuts[1:], densities):
+        prm["gyro_noise_density"][0] = density
+        t_prev = t[a - 1] if a > 0 else np.nan
+        piece = (t[a:b], gyro[a:b], y[a:b], mag[a:b], gps[a:b], ground[a:b], mref[a:b])
+        parts.append(forward_estimate(*piece, prm, state, t_prev))
+    if len(parts) == 1:
+        return parts[0], densities[-1]
+    joined = {
+        f.name: np.concatenate([getattr(e, f.name) for e in parts])
+        for f in fields(AttitudeEstimate)
+        if f.name != "smoothed"
+    }
+    return AttitudeEstimate(**joined, smoothed=False), densities[-1]
+
+
 def fuse(
     samples: Samples,
     *,
@@ -214,9 +253,11 @@ def fuse(
     else:
         acc_in, gps_in = acc, gps_speed
     ground = ~flying_at(out["t_s"], air)
-    est = (attitude or estimate)(
-        out["t_s"], gyro, acc_in, samples.mag_ut if has_mag else None, gps_in, mref, params, smooth, ground
-    )
+    mag_in = samples.mag_ut if has_mag else None
+    if smooth or attitude is not None:
+        est = (attitude or estimate)(out["t_s"], gyro, acc_in, mag_in, gps_in, mref, params, smooth, ground)
+    else:  # the live filter's numbers: the gyro's noise learnt as it goes where params leave it to the data
+        est, _ = forward_estimate_learning(out["t_s"], gyro, acc_in, mag_in, gps_in, mref, params, ground)
     out.update(attitude_columns(est, has_mag))
     report(0.6, "sensors")
     out["gyro_x_dps"], out["gyro_y_dps"], out["gyro_z_dps"] = np.rad2deg(gyro).T.copy()

@@ -45,6 +45,7 @@ from fusion.calibration import Calibration
 from fusion.columns import FUSED_COLUMNS
 from fusion.live_chunk import REFERENCE_WAIT_S, LiveChunk
 from fusion.live_kernel import LiveCounts
+from fusion.stillness import RestNoise
 from ingest import hardware as hw
 from ingest.records import GPS_DTYPE
 
@@ -63,7 +64,10 @@ class StreamingFusion:
         field_norm_ut: float = math.nan,
         field_dip_deg: float = math.nan,
     ):
-        self._prm = (params or FilterParams()).record()
+        p = params or FilterParams()
+        self._prm = p.record()
+        # a gyro whose noise is not known (not a board's): its figure learnt where it stands still
+        self.rest_noise = RestNoise(p.gyro_noise_density) if p.gyro_noise_from_rest else None
         self._st, self._P, self._work = new_state()
         self._mref = np.array([field_norm_ut, math.radians(field_dip_deg), math.radians(declination_deg)])
         self._t_prev: float | None = None
@@ -89,13 +93,17 @@ class StreamingFusion:
             raise ValueError(f"sample time {t} is not after the previous one ({self._t_prev})")
         dt = 0.0 if self._t_prev is None else t - self._t_prev
         w = np.asarray(gyro_rps, dtype=np.float64).reshape(3)
-        y = np.asarray(acc_mps2, dtype=np.float64).reshape(3) / G0
+        acc = np.asarray(acc_mps2, dtype=np.float64).reshape(3)
+        y = acc / G0
         m = np.full(3, np.nan) if mag_ut is None else np.asarray(mag_ut, dtype=np.float64).reshape(3)
         if np.isfinite(m).all():
             self._has_mag = True
         gps = float(gps_speed_mps) if gps_speed_mps is not None else math.nan
         ground = 1.0 if speed_is_ground else 0.0
         flags = filter_step(self._st, self._P, w, y, m, gps, ground, self._mref, dt, self._prm, self._work)
+        if self.rest_noise is not None:
+            for _, density in self.rest_noise.feed(np.array([t]), w, acc):  # from the next sample on
+                self._prm["gyro_noise_density"][0] = density
         self._t_prev = t
         self.samples += 1
         return self._result(t, flags)

@@ -49,6 +49,7 @@ def _fuse_csv_in_chunks(csv_in: Path, out: Path, forward_only: bool) -> None:
                 cols.extend(streamed_columns(chunk))
             yield chunk
 
+    fusion = None
     try:
         if forward_only:
             fusion = ChunkedFusion()
@@ -71,12 +72,25 @@ def _fuse_csv_in_chunks(csv_in: Path, out: Path, forward_only: bool) -> None:
         raise exits.fail(f"{out}: cannot write: {e.strerror or e}", exits.EXIT_IO)
     how = "forward only" if forward_only else f"smoothed with a {lag_for(pitot):g} s lag"
     typer.echo(f"{out}: {rows} samples (fused in chunks, {how}), columns {', '.join(cols)}")
+    if fusion is not None:
+        typer.echo(_learnt_gyro_noise(fusion))
     if decided:
         p = decided[0]
         typer.echo(
             f"from the data: motion model {p.motion_model}, gyro noise density "
             f"{math.degrees(p.gyro_noise_density):.3g} deg/s/sqrt(Hz) (docs/fusion.md)"
         )
+
+
+def _learnt_gyro_noise(fusion) -> str:
+    """What the forward filter took for the gyro's noise (fusion.stillness.RestNoise, docs/cli.md)."""
+    density = math.degrees(fusion.gyro_noise_density)
+    if fusion.gyro_noise_raised_at_s is None:
+        return f"gyro noise density {density:.3g} deg/s/sqrt(Hz) as given: standing still it showed no more"
+    return (
+        f"from the data: gyro noise density {density:.3g} deg/s/sqrt(Hz), learnt at rest after "
+        f"{fusion.gyro_noise_raised_at_s:.0f} s (the default before)"
+    )
 
 
 def _has_pitot(csv_in: Path) -> bool:
