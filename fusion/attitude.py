@@ -201,8 +201,9 @@ class FilterParams:
     # from the recording); hand-held, the zero-phase average keeps a floor plus a lever's part (these two),
     # in a vehicle the live filter's motion_acc_g and motion_lever_m
     motion_model: str = MOTION_AUTO
-    # batch: gyro_noise_density is raised to what the gyro shows where the recording stands still
-    # (fusion.stillness.gyro_noise_density_at_rest), when it says more: a file from unknown hardware
+    # gyro_noise_density is raised to what the gyro shows where the recording stands still, when it
+    # says more: a file from unknown hardware (batch: fusion.stillness.gyro_noise_density_at_rest;
+    # the forward paths: fusion.stillness.RestNoise, as the samples come)
     gyro_noise_from_rest: bool = True
     smooth_motion_acc_g: float = 0.0003  # batch, pass 2, hand-held: motion floor of the zero-phase average
     smooth_motion_lever_m: float = 0.2  # batch, pass 2, hand-held: motion_lever_m of the zero-phase average

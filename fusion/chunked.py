@@ -18,6 +18,9 @@ one compiled loop over the samples, Python only at GPS rows), so the live rules 
   learnt by the filter; shown, as in the batch, only once its spread is under 90 deg;
 - the speed along X the filter is given at every row with a GPS speed (`speed_along_x` over the
   samples of the last two seconds); with a pitot, flying, the airspeed of the samples before it;
+- the gyro's noise density, which a CSV does not give: learnt where the samples stand still, as
+  they come (`fusion.stillness.RestNoise`, `FilterParams.gyro_noise_from_rest`), changed at the same
+  sample however the file is chunked; `gyro_noise_density` says the figure used;
 - altitude, airspeed, track: live's causal rules (fusion.live_chunk: the altitude reference from the
   first fix, at most `REFERENCE_WAIT_S` after the first sample, else the standard atmosphere; the
   airspeed's zero learnt at rest where the GPS says standing; the track between fixes).

@@ -81,22 +81,22 @@ def warm_up() -> float:
     n = 50
     t = np.arange(n) / 5.0
     fix = np.where(np.arange(n) % 5 == 0, 1.0, np.nan)
-    fuse(
-        Samples(
-            t_s=t,
-            gyro_rps=np.zeros((n, 3)),
-            acc_mps2=np.tile([0.0, 0.0, 9.80665], (n, 1)),
-            mag_ut=np.tile([30.0, 0.0, -40.0], (n, 1)),
-            pressure_pa=np.full(n, 100_000.0),
-            diff_pressure_pa=np.zeros(n),
-            temp_c=np.full(n, 20.0),
-            lat_deg=30.5 * fix,
-            lon_deg=114.3 * fix,
-            alt_m=100.0 * fix,
-            gps_speed_mps=0.0 * fix,
-            gps_course_deg=0.0 * fix,
-        )
+    samples = Samples(
+        t_s=t,
+        gyro_rps=np.zeros((n, 3)),
+        acc_mps2=np.tile([0.0, 0.0, 9.80665], (n, 1)),
+        mag_ut=np.tile([30.0, 0.0, -40.0], (n, 1)),
+        pressure_pa=np.full(n, 100_000.0),
+        diff_pressure_pa=np.zeros(n),
+        temp_c=np.full(n, 20.0),
+        lat_deg=30.5 * fix,
+        lon_deg=114.3 * fix,
+        alt_m=100.0 * fix,
+        gps_speed_mps=0.0 * fix,
+        gps_course_deg=0.0 * fix,
     )
+    fuse(samples)
+    fuse(samples, smooth=False)  # a CSV's forward path: the gyro's noise learnt at rest (fusion.stillness.RestNoise)
     viterbi(np.zeros((2, 2)), 1.0)  # event detection's motion states (transport.motion), after every fuse
     warm_live()
     nearest_place(30.5, 114.3)  # the gazetteer's table loads once per process (seconds)
