@@ -11,17 +11,17 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import fields, replace
+from dataclasses import replace
 
 import numpy as np
 
 from fusion import airdata, geomag
 from fusion.acceleration import flying_at, gps_speed_profile, speed_along_x, vehicle_acceleration
-from fusion.attitude import STILL_SPEED_MPS, FilterParams, new_state
+from fusion.attitude import STILL_SPEED_MPS, FilterParams, forward_compact, new_state
 from fusion.calibration import Calibration
 from fusion.columns import FUSED_COLUMNS
 from fusion.conversion import samples_from_segment
-from fusion.estimation import AttitudeEstimate, _filter_inputs, estimate, forward_estimate
+from fusion.estimation import AttitudeEstimate, _estimate, _filter_inputs, estimate, forward_estimate
 from fusion.euler import people_angles_deg, tilt_std_deg
 from fusion.motion_model import resolved
 from fusion.samples import Samples
@@ -161,6 +161,16 @@ def batch_params(samples: Samples, params: FilterParams | None) -> FilterParams:
     return p
 
 
+def compact_estimate(rs, bs, psi, prr6, ph, flags) -> AttitudeEstimate:
+    """`forward_compact`'s outputs as `forward_estimate` returns them (P_rr's six terms as 3x3)."""
+    p_rr = np.empty((rs.shape[0], 3, 3))
+    p_rr[:, 0, 0], p_rr[:, 1, 1], p_rr[:, 2, 2] = prr6[:, 0], prr6[:, 1], prr6[:, 2]
+    p_rr[:, 0, 1] = p_rr[:, 1, 0] = prr6[:, 3]
+    p_rr[:, 0, 2] = p_rr[:, 2, 0] = prr6[:, 4]
+    p_rr[:, 1, 2] = p_rr[:, 2, 1] = prr6[:, 5]
+    return _estimate(rs, bs, psi, p_rr, ph, flags)
+
+
 def forward_estimate_learning(
     t_s: np.ndarray,
     gyro_rps: np.ndarray,
@@ -181,23 +191,22 @@ def forward_estimate_learning(
     )
     n = t.shape[0]
     changes = RestNoise(p.gyro_noise_density).feed(t, gyro, acc_mps2) if p.gyro_noise_from_rest else []
-    prm, state = p.record(), new_state()
+    if not changes:
+        return forward_estimate(
+            t, gyro, y, mag, gps, ground, mref, p.record(), new_state(), np.nan
+        ), p.gyro_noise_density
+    # forward_estimate's run, cut where the figure changes: each piece into its rows of the outputs
+    prm, (st, P, work) = p.record(), new_state()
+    rs, bs, psi, prr6, ph = np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty((n, 6)), np.empty(n)
+    flags = np.zeros(n, dtype=np.int64)
     cuts = [0] + [k for k, _ in changes if k < n] + [n]
-    densities = [p.gyro_noise_density] + [d for k, d in changes]
-    parts = []
+    densities = [p.gyro_noise_density] + [d for _, d in changes]
     for a, b, density in zip(cuts[:-1], cuts[1:], densities):
         prm["gyro_noise_density"][0] = density
-        t_prev = t[a - 1] if a > 0 else np.nan
-        piece = (t[a:b], gyro[a:b], y[a:b], mag[a:b], gps[a:b], ground[a:b], mref[a:b])
-        parts.append(forward_estimate(*piece, prm, state, t_prev))
-    if len(parts) == 1:
-        return parts[0], densities[-1]
-    joined = {
-        f.name: np.concatenate([getattr(e, f.name) for e in parts])
-        for f in fields(AttitudeEstimate)
-        if f.name != "smoothed"
-    }
-    return AttitudeEstimate(**joined, smoothed=False), densities[-1]
+        inputs = (t[a:b], gyro[a:b], y[a:b], mag[a:b], gps[a:b], ground[a:b], mref[a:b], prm)
+        outputs = (rs[a:b], bs[a:b], psi[a:b], prr6[a:b], ph[a:b], flags[a:b])
+        forward_compact(*inputs, *outputs, st, P, work, float(t[a - 1]) if a > 0 else np.nan)
+    return compact_estimate(rs, bs, psi, prr6, ph, flags), densities[-1]
 
 
 def fuse(
