@@ -151,6 +151,22 @@ def _biquad_step(v, z1, z2, b0, b1, b2, a1, a2):
     return o, b1 * v - a1 * o + z2, b2 * v - a2 * o
 
 
+def pass1_params(prm: np.recarray) -> np.recarray:
+    """Pass 1's params: prm with the magnetometer off.
+
+    Pass 1 is run for its quasi-inertial frame and the flags read before pass 2 overwrites them
+    (F_GYRO_BAD: the average's cuts; F_REST: the norm at rest; F_STILL: the raw samples). The
+    heading filter (`_heading_update` in fusion.attitude) writes only north, the heading's
+    variance, the field's reference and its own flags, and none of those reach the tilt, the
+    drift, P or the frame: so they are the same to the bit without it, and the field's checks
+    and north's update (about a sixth of the step) are not run
+    (tests/fusion/test_batch_speed.py compares pass 1 with and without the field).
+    """
+    prm1 = prm.copy()
+    prm1["use_mag"] = 0.0
+    return prm1
+
+
 def rest_sums(y_g: np.ndarray, flags: np.ndarray) -> tuple[float, int]:
     """The sum and count of the force's norm (g) where pass 1 found the sensor at rest (F_REST)."""
     norm = np.linalg.norm(y_g[(flags & F_REST) != 0], axis=1)
@@ -327,7 +343,19 @@ class BatchParts:
         # pass 1: the forward filter, for its quasi-inertial frame; pass 2 with the specific force
         # averaged there by a zero-phase (forward-backward) low-pass instead of the causal one
         forward_frame(
-            t, gyro, y, mag, gps, ground, mref, prm, out["flags"], out["qgs"], out["st"], out["P"], out["work"]
+            t,
+            gyro,
+            y,
+            mag,
+            gps,
+            ground,
+            mref,
+            pass1_params(prm),
+            out["flags"],
+            out["qgs"],
+            out["st"],
+            out["P"],
+            out["work"],
         )
         yield "pass 1"
         p = prm[0]
@@ -423,6 +451,7 @@ class FixedLagSmoother:
     def __init__(self, params: FilterParams | None = None, lead_s: float = 60.0):
         self._params = params or FilterParams()
         self._prm = self._params.record()
+        self._prm1 = pass1_params(self._prm)
         p = self._prm[0]
         self._tau_s = p.smooth_lowpass_s if p.smooth_lowpass_s > 0.0 else p.acc_lowpass_s
         self._order = 2 if p.smooth_lowpass_order == 2.0 else 1
@@ -471,9 +500,9 @@ class FixedLagSmoother:
         flags, qgs = out["flags"], out["qgs"]
         # pass 1: the quasi-inertial frame, the committed state over the own rows, a copy over the lag
         f1, q1 = flags[:b], qgs[:b]
-        forward_frame(*own, self._prm, f1, q1, *self._pass1)
+        forward_frame(*own, self._prm1, f1, q1, *self._pass1)
         f1l, q1l = np.zeros(n - b, dtype=np.int64), np.zeros((n - b, 4))
-        forward_frame(*lag, self._prm, f1l, q1l, *_copy_state(self._pass1))
+        forward_frame(*lag, self._prm1, f1l, q1l, *_copy_state(self._pass1))
         flags[b:], qgs[b:] = f1l, q1l
         # the zero-phase average over the kept tail and the window, as estimate() does it
         tt, ty, tq, tf = self._tail

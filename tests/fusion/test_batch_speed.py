@@ -8,7 +8,14 @@ force, with missing samples and a cut (saturated gyro) in it.
 import numpy as np
 from scipy.signal import lfilter, lfilter_zi
 
+import fusion.estimation as estimation
 from fusion.attitude import (
+    F_GPS_COMP,
+    F_GYRO_BAD,
+    F_MAG_DISTURBED,
+    F_MAG_USED,
+    F_REST,
+    F_STILL,
     FORWARD_STORED,
     FilterParams,
     filter_step,
@@ -18,7 +25,7 @@ from fusion.attitude import (
     new_state,
     unpack_upper,
 )
-from fusion.estimation import butterworth2_coefficients, centred_average
+from fusion.estimation import BatchParts, butterworth2_coefficients, centred_average, estimate, pass1_params
 
 
 def _qrot_arrays(q, v):
@@ -157,3 +164,83 @@ def test_second_order_average_is_a_butterworth_run_forward_then_backward():
     # 1e-10 g: the biquad's poles sit 0.003 from 1 at 100 Hz, so rounding in the state grows ~100x
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-10)
     assert not np.allclose(got[ok], centred_average(t, y, q, 3.0)[ok], atol=1e-6)
+
+
+def _turning_in_a_field(n=10000, rate=100.0):
+    """A board turning in the earth's field (gravity and the field in body axes from the integrated
+    rate), at rest and standing (GPS speed 0) for two spells, with a gyro gap, a short and a lasting
+    field disturbance (the second becomes the new reference), missing field samples, GPS at 1 Hz
+    and a declination that changes halfway."""
+    rng = np.random.default_rng(11)
+    t = np.arange(n) / rate
+    gyro = np.stack([0.6 * np.sin(t / 0.7), 0.4 * np.sin(t / 1.1 + 1), 0.2 * np.sin(t / 0.5)], 1)
+    still = np.zeros(n, bool)
+    still[:1000] = True
+    still[4000:5500] = True
+    gyro[still] = 0.0
+    body_to_earth = np.empty((n, 3, 3))
+    rot = np.eye(3)
+    for k in range(n):
+        h = gyro[k] / rate
+        a = np.linalg.norm(h)
+        if a > 0:
+            kx = np.array([[0, -h[2], h[1]], [h[2], 0, -h[0]], [-h[1], h[0], 0]]) / a
+            rot = rot @ (np.eye(3) + np.sin(a) * kx + (1 - np.cos(a)) * kx @ kx)
+        body_to_earth[k] = rot
+    up = np.einsum("kji,j->ki", body_to_earth, [0.0, 0.0, 1.0])
+    y = up + rng.normal(size=(n, 3)) * np.where(still, 0.001, 0.02)[:, None]
+    mag = np.einsum("kji,j->ki", body_to_earth, [18.0, 0.0, -45.0]) + rng.normal(size=(n, 3)) * 0.3
+    gyro += rng.normal(size=(n, 3)) * 0.002
+    gyro[1200] = np.nan
+    mag[2000:2100] *= 1.5
+    mag[6500:] *= 1.3
+    mag[3000:3010] = np.nan
+    gps = np.full(n, np.nan)
+    fix = np.arange(0, n, int(rate))
+    gps[fix] = np.where(still[fix], 0.0, 8.0)
+    mref = np.tile([np.nan, np.nan, 0.0], (n, 1))
+    mref[3500:, 2] = 0.2
+    return t, gyro, y, mag, gps, np.ones(n), mref
+
+
+def test_first_pass_without_the_field_gives_the_same_frame_and_flags():
+    """The batch runs pass 1 with the magnetometer off (`pass1_params`): the heading filter writes
+    only north, its variance and the field's reference, so the frame, the state's tilt and drift,
+    P, and the flags read before pass 2 overwrites them (gyro bad, rest, still) are the same to
+    the bit as with the field, which is used and found disturbed here."""
+    inputs = _turning_in_a_field()
+    n = inputs[0].shape[0]
+    prm = FilterParams().record()
+    runs = []
+    for params in (prm, pass1_params(prm)):
+        flags, qgs, state = np.zeros(n, dtype=np.int64), np.zeros((n, 4)), new_state()
+        forward_frame(*inputs, params, flags, qgs, *state)
+        runs.append((flags, qgs, state))
+    (flags_mag, qgs_mag, (st_mag, p_mag, _)), (flags_off, qgs_off, (st_off, p_off, _)) = runs
+    assert pass1_params(prm)["use_mag"][0] == 0.0 and prm["use_mag"][0] == 1.0
+    # the field did something with the magnetometer on, and nothing with it off
+    assert (flags_mag & F_MAG_USED).any() and (flags_mag & F_MAG_DISTURBED).any()
+    assert not (flags_off & (F_MAG_USED | F_MAG_DISTURBED)).any()
+    assert not np.allclose(st_mag.n, st_off.n)
+    read = F_GYRO_BAD | F_REST | F_STILL
+    for flag in (F_GYRO_BAD, F_REST, F_STILL, F_GPS_COMP):
+        assert (flags_mag & flag).any(), flag  # every flag pass 2's inputs read occurs
+    assert np.array_equal(flags_mag & read, flags_off & read)
+    assert np.array_equal(flags_mag & ~(F_MAG_USED | F_MAG_DISTURBED), flags_off)
+    assert np.array_equal(qgs_mag, qgs_off)
+    assert np.array_equal(st_mag.x, st_off.x) and np.array_equal(p_mag, p_off)
+
+
+def test_batch_with_the_field_off_in_pass_1_is_the_batch_with_it_on(monkeypatch):
+    """estimate()'s batch (pass 1 without the field) against the same parts with pass 1 run with
+    it: every output is the same to the bit, and the heading is the field's (not the gyro's alone)."""
+    t, gyro, y, mag, gps, ground, mref = _turning_in_a_field()
+    got = estimate(t, gyro, y * 9.80665, mag, gps, mref[0], speed_is_ground=ground.astype(bool))
+    steps = BatchParts(t, gyro, y * 9.80665, mag, gps, mref[0], speed_is_ground=ground.astype(bool))
+    monkeypatch.setattr(estimation, "pass1_params", lambda prm: prm)  # pass 1 as before: with the field
+    for _ in steps:
+        pass
+    ref = steps.result
+    assert (ref.flags & F_MAG_USED).any()
+    for name in ("r", "gyro_drift_rps", "psi_rad", "p_rr", "heading_var_rad2", "flags"):
+        assert np.array_equal(getattr(got, name), getattr(ref, name), equal_nan=True), name
