@@ -1,0 +1,227 @@
+"""Where the RTS smoother's time goes: its CPU time with one part of its step switched off at a time.
+
+As benchmarks/kernel_stages.py does for the filter's step: fusion/ is copied into a scratch
+directory, a run-time switch (a `prof_skip` field in the params record) is put in front of each
+part of `fusion.smoother.smooth`'s per-sample step, compiled once, and the smoother is timed on
+pass 2's stored states of benchmarks/fusion_speed.py's recording with each part off in turn,
+variant after variant in every round (the load is shared; each run gets a fresh copy of the
+states, copied outside the timing). A part switched off changes what later parts compute on
+(e.g. no prediction: the gain is solved from the filtered covariance), not how much they compute,
+so the savings are each part's cost; they need not add up exactly. The code under test is never
+changed: a source line this expects and does not find is an error.
+
+Run: .venv/bin/python benchmarks/smoother_stages.py [--rounds 9] [--samples 360000 --rate 100]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _behind(v: int, line: str, indent: str = "        ") -> tuple[str, str]:
+    """(line, the same line run only when variant v is not the one switched off)."""
+    body = line[len(indent) :]
+    return line, f"{indent}if p.prof_skip != {v}.0:\n{indent}    {body}"
+
+
+# (variant number, what it switches off, [(source line(s), the same behind the switch)])
+SWITCHES = [
+    (
+        1,
+        "unpack the filtered P (21 -> 6x6)",
+        [
+            (
+                "        unpack_upper(ps[k], pf)\n        c = ",
+                "        if p.prof_skip != 1.0:\n            unpack_upper(ps[k], pf)\n        c = ",
+            )
+        ],
+    ),
+    (
+        2,
+        "predicted covariance starts as a copy of pf",
+        [
+            (
+                "        for i in range(6):\n            for j in range(6):\n                pa[i, j] = pf[i, j]\n",
+                "        for i in range(6):\n            for j in range(6):\n"
+                "                if p.prof_skip != 2.0:\n                    pa[i, j] = pf[i, j]\n",
+            )
+        ],
+    ),
+    (
+        3,
+        "predict (transition, Phi P Phi^T + Q)",
+        [_behind(3, "        predict(xp[0:3], npred, pa, u, dt, p, sc.rot, sc.phi_rb, sc.jr, tmp)\n")],
+    ),
+    (
+        4,
+        "D = P_s,k+1 - P_pred",
+        [
+            (
+                "                d[i, j] = v\n",
+                "                if p.prof_skip != 4.0:\n                    d[i, j] = v\n",
+            )
+        ],
+    ),
+    (
+        5,
+        "Cholesky solve G^T = P_pred^-1 Phi P",
+        [_behind(5, "        _chol_solve6(pa, tmp, gt, sc.inv_diag)  # G^T = pa^-1 Phi pf\n")],
+    ),
+    (
+        6,
+        "state: x_s = x_f + G dx",
+        [_behind(6, "        _weighted_rows(dx[0], dx[1], dx[2], dx[3], dx[4], dx[5], gt, row)\n")],
+    ),
+    (
+        7,
+        "G D",
+        [
+            _behind(
+                7,
+                "            _weighted_rows(gt[0, i], gt[1, i], gt[2, i], gt[3, i], gt[4, i], gt[5, i], d, tmp[i])\n",
+                "            ",
+            )
+        ],
+    ),
+    (
+        8,
+        "(G D) G^T, rows",
+        [
+            _behind(
+                8,
+                "            _weighted_rows(tmp[i, 0], tmp[i, 1], tmp[i, 2], tmp[i, 3], tmp[i, 4], tmp[i, 5], gt, row)\n",
+                "            ",
+            )
+        ],
+    ),
+    (9, "project onto the sphere", [_behind(9, "        project_to_sphere(xs[k, 0:3], pk)\n")]),
+    (
+        10,
+        "heading's scalar RTS (two wraps)",
+        [
+            (
+                "        psi_out[k] = _wrap(psi_filt[k] + g * _wrap(psi_out[k + 1] - psi_pred[k + 1]))\n",
+                "        if p.prof_skip != 10.0:\n"
+                "            psi_out[k] = _wrap(psi_filt[k] + g * _wrap(psi_out[k + 1] - psi_pred[k + 1]))\n",
+            )
+        ],
+    ),
+    (
+        11,
+        "outputs (_store_output)",
+        [
+            (
+                "        ph_out[k] = phs[k] + g * g * (ph_out[k + 1] - ph_pred[k + 1])\n"
+                "        _store_output(xs, pk, k, r_out, b_out, prr_out, psi_out)\n",
+                "        ph_out[k] = phs[k] + g * g * (ph_out[k + 1] - ph_pred[k + 1])\n"
+                "        if p.prof_skip != 11.0:\n"
+                "            _store_output(xs, pk, k, r_out, b_out, prr_out, psi_out)\n",
+            )
+        ],
+    ),
+]
+
+PARAM_LINE = "    gps_speed_noise_mps: float = 0.1"
+
+WORKER = r"""
+import sys, time
+root, n, rate, rounds = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])
+variants = [int(v) for v in sys.argv[5].split(",")]
+sys.path[:0] = [root, root + "/benchmarks"]
+import numpy as np
+import fusion_speed
+from fusion.attitude import FORWARD_STORED, G0, FilterParams, forward, forward_arrays, new_state
+from fusion.estimation import held_gyro
+from fusion.smoother import new_work, smooth
+t, w, acc, mag, _ = fusion_speed.recording(n, rate)
+y = np.ascontiguousarray(acc / G0)
+out = forward_arrays(n)
+prm = FilterParams().record()
+forward(t, w, y, mag, np.full(n, np.nan), np.ones(n), np.tile([np.nan, np.nan, 0.0], (n, 1)), prm,
+        *(out[k] for k in FORWARD_STORED), *new_state())
+gyro = held_gyro(w)
+recs = {v: FilterParams(prof_skip=float(v)).record() for v in variants}
+def run(v):
+    xs = out["xs"].copy()
+    outs = (np.zeros(n), np.zeros(n), np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3, 3)))
+    psi, ph, r, b, prr = outs
+    c0 = time.process_time()
+    smooth(t, gyro, recs[v], xs, out["ps"], out["psi_filt"], out["phs"], out["psi_pred"], out["ph_pred"],
+           psi, ph, out["flags"], new_work(), r, b, prr)
+    return time.process_time() - c0
+print("compile", run(0), flush=True)
+for _ in range(rounds):
+    for v in variants:
+        print(v, run(v), flush=True)
+"""
+
+
+def scratch_copy(dest: Path) -> None:
+    """fusion/ and benchmarks/fusion_speed.py copied to dest, the switches put in."""
+    shutil.copytree(ROOT / "fusion", dest / "fusion", ignore=shutil.ignore_patterns("__pycache__"))
+    (dest / "benchmarks").mkdir()
+    shutil.copy(ROOT / "benchmarks" / "fusion_speed.py", dest / "benchmarks")
+    patches = [
+        (
+            "attitude.py",
+            [(PARAM_LINE, "    prof_skip: float = 0.0  # benchmarks/smoother_stages.py only\n" + PARAM_LINE)],
+        ),
+        ("smoother.py", [edit for _, _, patch in SWITCHES for edit in patch]),
+    ]
+    for name, edits in patches:
+        path = dest / "fusion" / name
+        src = path.read_text()
+        for old, new in edits:
+            if src.count(old) != 1:
+                raise SystemExit(f"fusion/{name} changed: this benchmark expects once: {old!r}")
+            src = src.replace(old, new)
+        path.write_text(src)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--rounds", type=int, default=9)
+    ap.add_argument("--samples", type=int, default=360_000)
+    ap.add_argument("--rate", type=float, default=100.0)
+    args = ap.parse_args()
+    names = {0: "nothing (the whole smoother)"} | {v: name for v, name, _ in SWITCHES}
+    with tempfile.TemporaryDirectory(prefix="mrec-smoother-stages-") as tmp:
+        scratch_copy(Path(tmp))
+        env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(tmp, "numba"))
+        load0 = os.getloadavg()
+        args_w = [tmp, str(args.samples), str(args.rate), str(args.rounds), ",".join(map(str, names))]
+        out = subprocess.run(
+            [sys.executable, "-c", WORKER, *args_w], env=env, check=True, capture_output=True, text=True
+        ).stdout
+    cpu: dict[int, list[float]] = {v: [] for v in names}
+    for line in out.splitlines():
+        key, value = line.split()
+        if key != "compile":
+            cpu[int(key)].append(float(value))
+    load1 = os.getloadavg()
+    full = statistics.median(cpu[0])
+    print(
+        f"{args.samples:,} samples at {args.rate:g} Hz, {args.rounds} rounds, CPU time (time.process_time); "
+        f"load average {load0[0]:.1f} -> {load1[0]:.1f}"
+    )
+    print("| switched off | median | best | ns/sample | saves (median) |")
+    print("|---|---|---|---|---|")
+    for v, name in names.items():
+        m = statistics.median(cpu[v])
+        print(
+            f"| {name} | {m * 1e3:.1f} ms | {min(cpu[v]) * 1e3:.1f} ms | {m / args.samples * 1e9:.0f} | "
+            f"{100 * (full - m) / full:.1f} % |"
+        )
+
+
+if __name__ == "__main__":
+    main()
