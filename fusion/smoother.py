@@ -113,9 +113,39 @@ def _weighted_rows(w0, w1, w2, w3, w4, w5, rows, out):
         ) + w5 * rows[5, j]
 
 
-@jit
+@jit(inline=True)
 def _wrap(a):
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
+    """a wrapped into [-pi, pi] (a + pi just under 2 pi rounds to pi): (a + pi) mod 2 pi - pi. The modulo (an fmod, a long division) is
+    skipped where a + pi is already in [0, 2 pi): there it returns a + pi exactly, so the result
+    is the same number (tests/fusion/test_smoother_algebra.py)."""
+    x = a + math.pi
+    if 0.0 <= x < 2.0 * math.pi:
+        return x - math.pi
+    return x % (2.0 * math.pi) - math.pi
+
+
+@jit(inline=True)
+def _unpack_along_r(packed, r, pf, pa):
+    """pf and pa = the filtered P (its upper triangle `packed`, as `forward` stores it) + c r r^T,
+    c = the trace of P's block of r + 1e-12; returns c. One pass: unpacked, the variance along r
+    added and copied. Each element's sum is P[i, j] + (c r[i]) r[j], as `unpack_upper` and then
+    `pf[i, j] += c * r[i] * r[j]` element by element gave it (the mirrored one has r[j] first)."""
+    c = packed[0] + packed[6] + packed[11] + 1e-12
+    m = 0
+    for i in range(6):
+        for j in range(i, 6):
+            v = packed[m]
+            upper = v
+            lower = v
+            if j < 3:
+                upper = v + c * r[i] * r[j]
+                lower = v + c * r[j] * r[i]
+            pf[i, j] = upper
+            pa[i, j] = upper
+            pf[j, i] = lower
+            pa[j, i] = lower
+            m += 1
+    return c
 
 
 @jit(inline=True)
@@ -188,14 +218,7 @@ def smooth(
             continue
         r = xs[k, :3]
         # pf = P_filtered + c r r^T; pa starts as a copy and becomes the predicted covariance
-        unpack_upper(ps[k], pf)
-        c = pf[0, 0] + pf[1, 1] + pf[2, 2] + 1e-12
-        for i in range(3):
-            for j in range(3):
-                pf[i, j] += c * r[i] * r[j]
-        for i in range(6):
-            for j in range(6):
-                pa[i, j] = pf[i, j]
+        c = _unpack_along_r(ps[k], r, pf, pa)
         for i in range(6):
             xp[i] = xs[k, i]
         npred[0], npred[1], npred[2] = 1.0, 0.0, 0.0
