@@ -69,8 +69,9 @@ def centred_average(
             if b > a:
                 out[a:b] = centred_average(t[a:b], y[a:b], qg[a:b], tau_s, None, order) if b - a >= 2 else y[a:b]
         return out
-    ok = np.isfinite(y).all(axis=1) & (np.abs(qg).sum(axis=1) > 0)
-    if ok.sum() < 2:
+    y64, qg64 = np.ascontiguousarray(y, dtype=np.float64), np.ascontiguousarray(qg)
+    ok = np.empty(t.shape[0], dtype=np.bool_)
+    if _rows_in_frame(y64, qg64, ok) < 2:
         return y.copy()
     dt = float(np.median(np.diff(t)))
     if order == 2:
@@ -80,22 +81,35 @@ def centred_average(
         # add and subtract exact zeros, so the same numbers as the recursion written out)
         alpha = 1.0 - np.exp(-dt / tau_s)
         coef = np.array([alpha, 0.0, 0.0, -(1.0 - alpha), 0.0])
-    n = t.shape[0]
-    out = np.empty((n, 3))
-    _lowpass_in_frame(
-        np.ascontiguousarray(y, dtype=np.float64),
-        np.ascontiguousarray(qg),
-        ok,
-        coef,
-        order == 2,
-        np.empty((n, 3)),
-        out,
-    )
+    out = np.empty((t.shape[0], 3))
+    _lowpass_in_frame(y64, qg64, ok, coef, order == 2, out)
     return out
 
 
 @jit
-def _lowpass_in_frame(y, qg, ok, coef, second_order, fwd, out):
+def _rows_in_frame(y, qg, ok):
+    """ok[k]: y's row k finite and pass 1's frame set there (not all zero); returns how many.
+
+    What np.isfinite(y).all(axis=1) & (np.abs(qg).sum(axis=1) > 0) gave (a sum of magnitudes is
+    over 0 in any order exactly when none is NaN and one is not 0), in one loop: numpy's
+    reductions along the short axis took two thirds of the average's time.
+    """
+    count = 0
+    for k in range(y.shape[0]):
+        v = (
+            math.isfinite(y[k, 0])
+            and math.isfinite(y[k, 1])
+            and math.isfinite(y[k, 2])
+            and abs(qg[k, 0]) + abs(qg[k, 1]) + abs(qg[k, 2]) + abs(qg[k, 3]) > 0.0
+        )
+        ok[k] = v
+        if v:
+            count += 1
+    return count
+
+
+@jit
+def _lowpass_in_frame(y, qg, ok, coef, second_order, out):
     """centred_average's loop (compiled): y rotated into the quasi-inertial frame (a missing sample
     held from the last valid one), a low-pass run forward from the first valid sample, then
     backward from the end, rotated back into each sample's body axes: the biquad coef (b0, b1, b2,
@@ -105,7 +119,8 @@ def _lowpass_in_frame(y, qg, ok, coef, second_order, fwd, out):
 
     One pass each way over the three axes together (three independent recurrences overlap; the
     rotations are done on the way in and out): the same operations per axis in the same order as
-    an axis at a time, so the same numbers. fwd (N,3) takes the forward pass.
+    an axis at a time, so the same numbers. out (N,3) takes the forward pass first; the backward
+    pass reads each sample's before writing the result over it.
     """
     n = y.shape[0]
     first = -1
@@ -128,16 +143,16 @@ def _lowpass_in_frame(y, qg, ok, coef, second_order, fwd, out):
     for k in range(n):
         if ok[k]:
             h0, h1, h2 = _qrot(qg[k, 0], qg[k, 1], qg[k, 2], qg[k, 3], y[k, 0], y[k, 1], y[k, 2])
-        fwd[k, 0], z10, z20 = _biquad_step(h0, z10, z20, b0, b1, b2, a1, a2)
-        fwd[k, 1], z11, z21 = _biquad_step(h1, z11, z21, b0, b1, b2, a1, a2)
-        fwd[k, 2], z12, z22 = _biquad_step(h2, z12, z22, b0, b1, b2, a1, a2)
-    h0, h1, h2 = fwd[n - 1, 0], fwd[n - 1, 1], fwd[n - 1, 2]
+        out[k, 0], z10, z20 = _biquad_step(h0, z10, z20, b0, b1, b2, a1, a2)
+        out[k, 1], z11, z21 = _biquad_step(h1, z11, z21, b0, b1, b2, a1, a2)
+        out[k, 2], z12, z22 = _biquad_step(h2, z12, z22, b0, b1, b2, a1, a2)
+    h0, h1, h2 = out[n - 1, 0], out[n - 1, 1], out[n - 1, 2]
     z10, z11, z12 = h0 * (1.0 - b0), h1 * (1.0 - b0), h2 * (1.0 - b0)
     z20, z21, z22 = h0 * (b2 - a2), h1 * (b2 - a2), h2 * (b2 - a2)
     for k in range(n - 1, -1, -1):
-        o0, z10, z20 = _biquad_step(fwd[k, 0], z10, z20, b0, b1, b2, a1, a2)
-        o1, z11, z21 = _biquad_step(fwd[k, 1], z11, z21, b0, b1, b2, a1, a2)
-        o2, z12, z22 = _biquad_step(fwd[k, 2], z12, z22, b0, b1, b2, a1, a2)
+        o0, z10, z20 = _biquad_step(out[k, 0], z10, z20, b0, b1, b2, a1, a2)
+        o1, z11, z21 = _biquad_step(out[k, 1], z11, z21, b0, b1, b2, a1, a2)
+        o2, z12, z22 = _biquad_step(out[k, 2], z12, z22, b0, b1, b2, a1, a2)
         if ok[k]:
             out[k, 0], out[k, 1], out[k, 2] = _qrot(qg[k, 0], -qg[k, 1], -qg[k, 2], -qg[k, 3], o0, o1, o2)
         else:

@@ -244,3 +244,23 @@ def test_batch_with_the_field_off_in_pass_1_is_the_batch_with_it_on(monkeypatch)
     assert (ref.flags & F_MAG_USED).any()
     for name in ("r", "gyro_drift_rps", "psi_rad", "p_rr", "heading_var_rad2", "flags"):
         assert np.array_equal(getattr(got, name), getattr(ref, name), equal_nan=True), name
+
+
+def test_rows_in_the_frame_are_the_numpy_mask():
+    """The average's valid rows (`_rows_in_frame`): y finite and pass 1's frame set, as the numpy
+    mask it replaced, through NaN, infinities, signed zeros and tiny values in either array."""
+    rng = np.random.default_rng(8)
+    n = 4000
+    specials = np.array([np.nan, np.inf, -np.inf, 0.0, -0.0, 5e-324, -5e-324, 1.0])
+    y = rng.normal(size=(n, 3))
+    qg = rng.normal(size=(n, 4))
+    pick_y, pick_q = rng.random((n, 3)) < 0.15, rng.random((n, 4)) < 0.4
+    y[pick_y] = rng.choice(specials, size=pick_y.sum())
+    qg[pick_q] = rng.choice(specials, size=pick_q.sum())
+    qg[:300] = 0.0  # before pass 1 started
+    qg[300:400] = -0.0
+    ok = np.empty(n, dtype=np.bool_)
+    count = getattr(estimation._rows_in_frame, "py_func", estimation._rows_in_frame)(y, qg, ok)
+    want = np.isfinite(y).all(axis=1) & (np.abs(qg).sum(axis=1) > 0)
+    assert np.array_equal(ok, want) and count == int(want.sum())
+    assert 0 < count < n - 400
