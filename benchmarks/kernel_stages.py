@@ -162,48 +162,35 @@ for r in range(rounds):
 """
 
 
-def scratch_copy(dest: Path) -> None:
-    """fusion/ and benchmarks/fusion_speed.py copied to dest, the switches put in."""
+PROF_SKIP_LINE = "    prof_skip: float = 0.0  # benchmarks/kernel_stages.py, smoother_stages.py only\n"
+
+
+def patched_copy(dest: Path, patches: dict[str, list[tuple[str, str]]]) -> None:
+    """fusion/ and benchmarks/fusion_speed.py copied to dest, each fusion file's edits put in (old, new:
+    each old text must be there once, or the code under test changed and the switch would be lost)."""
     shutil.copytree(ROOT / "fusion", dest / "fusion", ignore=shutil.ignore_patterns("__pycache__"))
     (dest / "benchmarks").mkdir()
     shutil.copy(ROOT / "benchmarks" / "fusion_speed.py", dest / "benchmarks")
-    path = dest / "fusion" / "attitude.py"
-    src = path.read_text()
-    edits = [(PARAM_LINE, "    prof_skip: float = 0.0  # benchmarks/kernel_stages.py only\n" + PARAM_LINE)]
-    edits += [edit for _, _, patch in SWITCHES for edit in patch]
-    for old, new in edits:
-        if src.count(old) != 1:
-            raise SystemExit(f"fusion/attitude.py changed: this benchmark expects once: {old!r}")
-        src = src.replace(old, new)
-    path.write_text(src)
+    for name, edits in patches.items():
+        path = dest / "fusion" / name
+        src = path.read_text()
+        for old, new in edits:
+            if src.count(old) != 1:
+                raise SystemExit(f"fusion/{name} changed: this benchmark expects once: {old!r}")
+            src = src.replace(old, new)
+        path.write_text(src)
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--rounds", type=int, default=9)
-    ap.add_argument("--samples", type=int, default=360_000)
-    ap.add_argument("--rate", type=float, default=100.0)
-    args = ap.parse_args()
-    names = {0: "nothing (the full step)"} | {v: name for v, name, _ in SWITCHES}
-    with tempfile.TemporaryDirectory(prefix="mrec-stages-") as tmp:
-        scratch_copy(Path(tmp))
+def timed_variants(worker: str, names: dict[int, str], patches, args, prefix: str) -> None:
+    """Run worker (argv: scratch root, samples, rate, rounds, variants; prints "variant seconds" per
+    run) in a patched copy with its own numba cache, and print each variant's CPU time and saving."""
+    with tempfile.TemporaryDirectory(prefix=prefix) as tmp:
+        patched_copy(Path(tmp), patches)
         env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(tmp, "numba"))
         load0 = os.getloadavg()
+        argv = [tmp, str(args.samples), str(args.rate), str(args.rounds), ",".join(map(str, names))]
         out = subprocess.run(
-            [
-                sys.executable,
-                "-c",
-                WORKER,
-                tmp,
-                str(args.samples),
-                str(args.rate),
-                str(args.rounds),
-                ",".join(map(str, names)),
-            ],
-            env=env,
-            check=True,
-            capture_output=True,
-            text=True,
+            [sys.executable, "-c", worker, *argv], env=env, check=True, capture_output=True, text=True
         ).stdout
     cpu: dict[int, list[float]] = {v: [] for v in names}
     for line in out.splitlines():
@@ -224,6 +211,22 @@ def main() -> None:
             f"| {name} | {m * 1e3:.1f} ms | {min(cpu[v]) * 1e3:.1f} ms | {m / args.samples * 1e9:.0f} | "
             f"{100 * (full - m) / full:.1f} % |"
         )
+
+
+def stage_args(doc: str) -> argparse.Namespace:
+    """--rounds, --samples, --rate of a stage benchmark (doc: its docstring)."""
+    ap = argparse.ArgumentParser(description=doc.split("\n")[0])
+    ap.add_argument("--rounds", type=int, default=9)
+    ap.add_argument("--samples", type=int, default=360_000)
+    ap.add_argument("--rate", type=float, default=100.0)
+    return ap.parse_args()
+
+
+def main() -> None:
+    args = stage_args(__doc__)
+    names = {0: "nothing (the full step)"} | {v: name for v, name, _ in SWITCHES}
+    edits = [(PARAM_LINE, PROF_SKIP_LINE + PARAM_LINE)] + [edit for _, _, patch in SWITCHES for edit in patch]
+    timed_variants(WORKER, names, {"attitude.py": edits}, args, "mrec-stages-")
 
 
 if __name__ == "__main__":

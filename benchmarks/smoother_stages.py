@@ -15,16 +15,12 @@ Run: .venv/bin/python benchmarks/smoother_stages.py [--rounds 9] [--samples 3600
 
 from __future__ import annotations
 
-import argparse
-import os
-import shutil
-import statistics
-import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from kernel_stages import PARAM_LINE, PROF_SKIP_LINE, stage_args, timed_variants
 
 
 def _behind(v: int, line: str, indent: str = "        ") -> tuple[str, str]:
@@ -37,22 +33,11 @@ def _behind(v: int, line: str, indent: str = "        ") -> tuple[str, str]:
 SWITCHES = [
     (
         1,
-        "unpack the filtered P (21 -> 6x6)",
+        "unpack the filtered P, add c r r^T, copy it (`_unpack_along_r`)",
         [
             (
-                "        unpack_upper(ps[k], pf)\n        c = ",
-                "        if p.prof_skip != 1.0:\n            unpack_upper(ps[k], pf)\n        c = ",
-            )
-        ],
-    ),
-    (
-        2,
-        "predicted covariance starts as a copy of pf",
-        [
-            (
-                "        for i in range(6):\n            for j in range(6):\n                pa[i, j] = pf[i, j]\n",
-                "        for i in range(6):\n            for j in range(6):\n"
-                "                if p.prof_skip != 2.0:\n                    pa[i, j] = pf[i, j]\n",
+                "        c = _unpack_along_r(ps[k], r, pf, pa)\n",
+                "        c = 1e-12\n        if p.prof_skip != 1.0:\n            c = _unpack_along_r(ps[k], r, pf, pa)\n",
             )
         ],
     ),
@@ -130,8 +115,6 @@ SWITCHES = [
     ),
 ]
 
-PARAM_LINE = "    gps_speed_noise_mps: float = 0.1"
-
 WORKER = r"""
 import sys, time
 root, n, rate, rounds = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])
@@ -165,62 +148,14 @@ for _ in range(rounds):
 """
 
 
-def scratch_copy(dest: Path) -> None:
-    """fusion/ and benchmarks/fusion_speed.py copied to dest, the switches put in."""
-    shutil.copytree(ROOT / "fusion", dest / "fusion", ignore=shutil.ignore_patterns("__pycache__"))
-    (dest / "benchmarks").mkdir()
-    shutil.copy(ROOT / "benchmarks" / "fusion_speed.py", dest / "benchmarks")
-    patches = [
-        (
-            "attitude.py",
-            [(PARAM_LINE, "    prof_skip: float = 0.0  # benchmarks/smoother_stages.py only\n" + PARAM_LINE)],
-        ),
-        ("smoother.py", [edit for _, _, patch in SWITCHES for edit in patch]),
-    ]
-    for name, edits in patches:
-        path = dest / "fusion" / name
-        src = path.read_text()
-        for old, new in edits:
-            if src.count(old) != 1:
-                raise SystemExit(f"fusion/{name} changed: this benchmark expects once: {old!r}")
-            src = src.replace(old, new)
-        path.write_text(src)
-
-
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--rounds", type=int, default=9)
-    ap.add_argument("--samples", type=int, default=360_000)
-    ap.add_argument("--rate", type=float, default=100.0)
-    args = ap.parse_args()
+    args = stage_args(__doc__)
     names = {0: "nothing (the whole smoother)"} | {v: name for v, name, _ in SWITCHES}
-    with tempfile.TemporaryDirectory(prefix="mrec-smoother-stages-") as tmp:
-        scratch_copy(Path(tmp))
-        env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(tmp, "numba"))
-        load0 = os.getloadavg()
-        args_w = [tmp, str(args.samples), str(args.rate), str(args.rounds), ",".join(map(str, names))]
-        out = subprocess.run(
-            [sys.executable, "-c", WORKER, *args_w], env=env, check=True, capture_output=True, text=True
-        ).stdout
-    cpu: dict[int, list[float]] = {v: [] for v in names}
-    for line in out.splitlines():
-        key, value = line.split()
-        if key != "compile":
-            cpu[int(key)].append(float(value))
-    load1 = os.getloadavg()
-    full = statistics.median(cpu[0])
-    print(
-        f"{args.samples:,} samples at {args.rate:g} Hz, {args.rounds} rounds, CPU time (time.process_time); "
-        f"load average {load0[0]:.1f} -> {load1[0]:.1f}"
-    )
-    print("| switched off | median | best | ns/sample | saves (median) |")
-    print("|---|---|---|---|---|")
-    for v, name in names.items():
-        m = statistics.median(cpu[v])
-        print(
-            f"| {name} | {m * 1e3:.1f} ms | {min(cpu[v]) * 1e3:.1f} ms | {m / args.samples * 1e9:.0f} | "
-            f"{100 * (full - m) / full:.1f} % |"
-        )
+    patches = {
+        "attitude.py": [(PARAM_LINE, PROF_SKIP_LINE + PARAM_LINE)],
+        "smoother.py": [edit for _, _, patch in SWITCHES for edit in patch],
+    }
+    timed_variants(WORKER, names, patches, args, "mrec-smoother-stages-")
 
 
 if __name__ == "__main__":
