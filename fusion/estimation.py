@@ -69,8 +69,9 @@ def centred_average(
             if b > a:
                 out[a:b] = centred_average(t[a:b], y[a:b], qg[a:b], tau_s, None, order) if b - a >= 2 else y[a:b]
         return out
-    ok = np.isfinite(y).all(axis=1) & (np.abs(qg).sum(axis=1) > 0)
-    if ok.sum() < 2:
+    y64, qg64 = np.ascontiguousarray(y, dtype=np.float64), np.ascontiguousarray(qg)
+    ok = np.empty(t.shape[0], dtype=np.bool_)
+    if _rows_in_frame(y64, qg64, ok) < 2:
         return y.copy()
     dt = float(np.median(np.diff(t)))
     if order == 2:
@@ -80,22 +81,35 @@ def centred_average(
         # add and subtract exact zeros, so the same numbers as the recursion written out)
         alpha = 1.0 - np.exp(-dt / tau_s)
         coef = np.array([alpha, 0.0, 0.0, -(1.0 - alpha), 0.0])
-    n = t.shape[0]
-    out = np.empty((n, 3))
-    _lowpass_in_frame(
-        np.ascontiguousarray(y, dtype=np.float64),
-        np.ascontiguousarray(qg),
-        ok,
-        coef,
-        order == 2,
-        np.empty((n, 3)),
-        out,
-    )
+    out = np.empty((t.shape[0], 3))
+    _lowpass_in_frame(y64, qg64, ok, coef, order == 2, out)
     return out
 
 
 @jit
-def _lowpass_in_frame(y, qg, ok, coef, second_order, fwd, out):
+def _rows_in_frame(y, qg, ok):
+    """ok[k]: y's row k finite and pass 1's frame set there (not all zero); returns how many.
+
+    What np.isfinite(y).all(axis=1) & (np.abs(qg).sum(axis=1) > 0) gave (a sum of magnitudes is
+    over 0 in any order exactly when none is NaN and one is not 0), in one loop: numpy's
+    reductions along the short axis took two thirds of the average's time.
+    """
+    count = 0
+    for k in range(y.shape[0]):
+        v = (
+            math.isfinite(y[k, 0])
+            and math.isfinite(y[k, 1])
+            and math.isfinite(y[k, 2])
+            and abs(qg[k, 0]) + abs(qg[k, 1]) + abs(qg[k, 2]) + abs(qg[k, 3]) > 0.0
+        )
+        ok[k] = v
+        if v:
+            count += 1
+    return count
+
+
+@jit
+def _lowpass_in_frame(y, qg, ok, coef, second_order, out):
     """centred_average's loop (compiled): y rotated into the quasi-inertial frame (a missing sample
     held from the last valid one), a low-pass run forward from the first valid sample, then
     backward from the end, rotated back into each sample's body axes: the biquad coef (b0, b1, b2,
@@ -105,7 +119,8 @@ def _lowpass_in_frame(y, qg, ok, coef, second_order, fwd, out):
 
     One pass each way over the three axes together (three independent recurrences overlap; the
     rotations are done on the way in and out): the same operations per axis in the same order as
-    an axis at a time, so the same numbers. fwd (N,3) takes the forward pass.
+    an axis at a time, so the same numbers. out (N,3) takes the forward pass first; the backward
+    pass reads each sample's before writing the result over it.
     """
     n = y.shape[0]
     first = -1
@@ -128,16 +143,16 @@ def _lowpass_in_frame(y, qg, ok, coef, second_order, fwd, out):
     for k in range(n):
         if ok[k]:
             h0, h1, h2 = _qrot(qg[k, 0], qg[k, 1], qg[k, 2], qg[k, 3], y[k, 0], y[k, 1], y[k, 2])
-        fwd[k, 0], z10, z20 = _biquad_step(h0, z10, z20, b0, b1, b2, a1, a2)
-        fwd[k, 1], z11, z21 = _biquad_step(h1, z11, z21, b0, b1, b2, a1, a2)
-        fwd[k, 2], z12, z22 = _biquad_step(h2, z12, z22, b0, b1, b2, a1, a2)
-    h0, h1, h2 = fwd[n - 1, 0], fwd[n - 1, 1], fwd[n - 1, 2]
+        out[k, 0], z10, z20 = _biquad_step(h0, z10, z20, b0, b1, b2, a1, a2)
+        out[k, 1], z11, z21 = _biquad_step(h1, z11, z21, b0, b1, b2, a1, a2)
+        out[k, 2], z12, z22 = _biquad_step(h2, z12, z22, b0, b1, b2, a1, a2)
+    h0, h1, h2 = out[n - 1, 0], out[n - 1, 1], out[n - 1, 2]
     z10, z11, z12 = h0 * (1.0 - b0), h1 * (1.0 - b0), h2 * (1.0 - b0)
     z20, z21, z22 = h0 * (b2 - a2), h1 * (b2 - a2), h2 * (b2 - a2)
     for k in range(n - 1, -1, -1):
-        o0, z10, z20 = _biquad_step(fwd[k, 0], z10, z20, b0, b1, b2, a1, a2)
-        o1, z11, z21 = _biquad_step(fwd[k, 1], z11, z21, b0, b1, b2, a1, a2)
-        o2, z12, z22 = _biquad_step(fwd[k, 2], z12, z22, b0, b1, b2, a1, a2)
+        o0, z10, z20 = _biquad_step(out[k, 0], z10, z20, b0, b1, b2, a1, a2)
+        o1, z11, z21 = _biquad_step(out[k, 1], z11, z21, b0, b1, b2, a1, a2)
+        o2, z12, z22 = _biquad_step(out[k, 2], z12, z22, b0, b1, b2, a1, a2)
         if ok[k]:
             out[k, 0], out[k, 1], out[k, 2] = _qrot(qg[k, 0], -qg[k, 1], -qg[k, 2], -qg[k, 3], o0, o1, o2)
         else:
@@ -149,6 +164,22 @@ def _biquad_step(v, z1, z2, b0, b1, b2, a1, a2):
     """One sample of the biquad (transposed direct form II): (output, z1, z2 after it)."""
     o = b0 * v + z1
     return o, b1 * v - a1 * o + z2, b2 * v - a2 * o
+
+
+def pass1_params(prm: np.recarray) -> np.recarray:
+    """Pass 1's params: prm with the magnetometer off.
+
+    Pass 1 is run for its quasi-inertial frame and the flags read before pass 2 overwrites them
+    (F_GYRO_BAD: the average's cuts; F_REST: the norm at rest; F_STILL: the raw samples). The
+    heading filter (`_heading_update` in fusion.attitude) writes only north, the heading's
+    variance, the field's reference and its own flags, and none of those reach the tilt, the
+    drift, P or the frame: so they are the same to the bit without it, and the field's checks
+    and north's update (about a sixth of the step) are not run
+    (tests/fusion/test_batch_speed.py compares pass 1 with and without the field).
+    """
+    prm1 = prm.copy()
+    prm1["use_mag"] = 0.0
+    return prm1
 
 
 def rest_sums(y_g: np.ndarray, flags: np.ndarray) -> tuple[float, int]:
@@ -327,7 +358,19 @@ class BatchParts:
         # pass 1: the forward filter, for its quasi-inertial frame; pass 2 with the specific force
         # averaged there by a zero-phase (forward-backward) low-pass instead of the causal one
         forward_frame(
-            t, gyro, y, mag, gps, ground, mref, prm, out["flags"], out["qgs"], out["st"], out["P"], out["work"]
+            t,
+            gyro,
+            y,
+            mag,
+            gps,
+            ground,
+            mref,
+            pass1_params(prm),
+            out["flags"],
+            out["qgs"],
+            out["st"],
+            out["P"],
+            out["work"],
         )
         yield "pass 1"
         p = prm[0]
@@ -423,6 +466,7 @@ class FixedLagSmoother:
     def __init__(self, params: FilterParams | None = None, lead_s: float = 60.0):
         self._params = params or FilterParams()
         self._prm = self._params.record()
+        self._prm1 = pass1_params(self._prm)
         p = self._prm[0]
         self._tau_s = p.smooth_lowpass_s if p.smooth_lowpass_s > 0.0 else p.acc_lowpass_s
         self._order = 2 if p.smooth_lowpass_order == 2.0 else 1
@@ -471,9 +515,9 @@ class FixedLagSmoother:
         flags, qgs = out["flags"], out["qgs"]
         # pass 1: the quasi-inertial frame, the committed state over the own rows, a copy over the lag
         f1, q1 = flags[:b], qgs[:b]
-        forward_frame(*own, self._prm, f1, q1, *self._pass1)
+        forward_frame(*own, self._prm1, f1, q1, *self._pass1)
         f1l, q1l = np.zeros(n - b, dtype=np.int64), np.zeros((n - b, 4))
-        forward_frame(*lag, self._prm, f1l, q1l, *_copy_state(self._pass1))
+        forward_frame(*lag, self._prm1, f1l, q1l, *_copy_state(self._pass1))
         flags[b:], qgs[b:] = f1l, q1l
         # the zero-phase average over the kept tail and the window, as estimate() does it
         tt, ty, tq, tf = self._tail
