@@ -1,15 +1,21 @@
 """The attitude filter: the paper's EKF (eqs. 7-13, corrected) plus a small heading filter.
 
 Tilt EKF: state x = [r13 r23 r33 dwx dwy dwz] (eq. 7), measurement y = a / g (eq. 8) with
-C = [I 0] (eq. 13). Process model and its exact discretisation: fusion.ekf_model. The
-covariance of r lives on the tangent plane of the unit sphere: after every update r is
-renormalised and P projected onto that plane.
+C = [I 0] (eq. 13). Process model and its exact discretisation: fusion.ekf_model. r is a unit
+vector, so its error has 2 degrees of freedom: the filter carries it as dtheta on the sphere's
+tangent plane, r_true = unit(r + E dtheta) with E = [e1 e2] an orthonormal basis of the plane
+perpendicular to r (`STATE_DTYPE.e`, e1 x e2 = r), and P is 5x5 over [dtheta (2), dw (3)]. The
+basis turns with r in the time update (the tilt block of Phi is then I2) and by the smallest
+rotation onto the new plane after an update moves r (`rebase_tangent`). This is the paper's
+6-state filter with P projected onto the plane after every update, in fewer operations: its 6x6
+P is T P T^T with T = diag(E, I3) (`embed_upper`, `covariance6`), which is what `forward` stores
+for the smoother and what the readers of P_rr (`tilt_rr`) see.
 
 One sample (`_step`), stage by stage, each a small function numba inlines:
 1. `_gyro_reading`: a missing gyro reading holds the last one; missing or saturated, the
    step's rotation is uncertain (F_GYRO_BAD);
-2. `_time_update`, eqs. (5)-(6) and (9)-(12): r and n rotated exactly, P = Phi P Phi^T + Q, the
-   quasi-inertial frame integrated;
+2. `_time_update`, eqs. (5)-(6) and (9)-(12): r, n and the basis rotated exactly,
+   P = Phi P Phi^T + Q (`predict_tangent`), the quasi-inertial frame integrated;
 3. `_at_rest`, `_drift_update`: low-passed gyro and accelerometer quiet for rest_min_s, the gyro
    reads its own drift, a measurement of dw (noise = the gyro's white noise);
 4. `_gps_fix`, `_standing_still`: quiet and the GPS says standing, the force is gravity alone
@@ -25,8 +31,9 @@ One sample (`_step`), stage by stage, each a small function numba inlines:
 
 `filter_step` is the one entry point per sample: the batch forward passes (`forward`,
 `forward_compact`, `forward_frame`) call the same compiled `_step` and the streaming form
-(fusion.stream) calls it, so both give the same numbers. The RTS smoother (fusion.smoother) reuses `predict` and
-`project_to_sphere`; fusion.estimation runs all of it over whole arrays.
+(fusion.stream) calls it, so both give the same numbers. The RTS smoother (fusion.smoother) works on
+the 6x6 form `forward` stores, with the 6x6 `predict`, `open_for_unknown_rotation` and
+`project_to_sphere` kept here for it; fusion.estimation runs all of it over whole arrays.
 
 The filter's memory is one record (`STATE_DTYPE`: x of eq. (7), n, the low-passes, the field
 reference, ...), the parameters another (`FilterParams.record()`), the scratch a third: numba
@@ -42,7 +49,7 @@ from dataclasses import dataclass, fields
 import numpy as np
 
 from fusion.acceleration import acc_noise_variance, lever_residual_g, motion_envelope
-from fusion.ekf_model import transition, unit_factor
+from fusion.ekf_model import half_turn_factor, rotation_and_jacobian, transition, unit_factor, unit_factor_near
 from fusion.heading import field_norm_dip, heading_innovation, measured_north, orthonormalise, rotate_about
 from fusion.jit import jit
 from ingest import hardware
@@ -90,6 +97,10 @@ STATE_DTYPE = np.dtype(
     [
         ("initialised", "f8"),  # 1 once a first specific force has set r
         ("x", "f8", (6,)),  # eq. (7): r13 r23 r33 (up in body axes, g units) and the gyro drift dw (rad/s)
+        # e1, e2: an orthonormal basis of the plane perpendicular to r, e1 x e2 = r: P's tilt error
+        # is dtheta on it (the error of r is E dtheta, E = [e1 e2])
+        ("e", "f8", (2, 3)),
+        ("tilt_moved", "f8"),  # 1 after the drift update moved r by E dtheta, before r is unit again
         ("n", "f8", (3,)),  # north in body axes (first column of R, eq. 4), kept orthogonal to r
         ("heading_var", "f8"),  # rad^2
         ("heading_set", "f8"),  # 1 once a field sample has set n
@@ -137,8 +148,9 @@ WORK_DTYPE = np.dtype(
         ("rot", "f8", (3, 3)),
         ("phi_rb", "f8", (3, 3)),
         ("jr", "f8", (3, 3)),  # transition blocks, eq. (9)
-        ("phi_p", "f8", (6, 6)),  # Phi P
-        ("gain", "f8", (6, 6)),  # K in columns 0-2, C P in columns 3-5
+        ("gain", "f8", (5, 6)),  # K in columns 0-2, C P in columns 3-5
+        ("a_tb", "f8", (2, 3)),  # A = E'^T Phi_rb, the drift's block of Phi on the tangent plane
+        ("g_tb", "f8", (2, 3)),  # A P_bb
         ("w", "f8", (3,)),
         ("u", "f8", (3,)),  # the gyro reading used, and it less the drift
         ("north_meas", "f8", (3,)),
@@ -249,8 +261,19 @@ class FilterParams:
 
 
 def new_state() -> tuple[np.recarray, np.ndarray, np.recarray]:
-    """A filter before its first sample: state record, covariance P of eq. (7)'s x, and scratch."""
-    return new_record(STATE_DTYPE), np.zeros((6, 6)), new_record(WORK_DTYPE)
+    """A filter before its first sample: state record, covariance P (5x5, over the tilt error
+    dtheta on the tangent plane and the drift: `covariance6` gives eq. (7)'s 6x6), and scratch."""
+    return new_record(STATE_DTYPE), np.zeros((5, 5)), new_record(WORK_DTYPE)
+
+
+def covariance6(st: np.recarray, P: np.ndarray) -> np.ndarray:
+    """The 6x6 covariance of eq. (7)'s x = [r, dw] that the filter's 5x5 P stands for: T P T^T with
+    T = diag(E, I3), exactly tangent to the sphere (what the 6-state filter's projection kept)."""
+    out = np.zeros(21)
+    embed_upper(st[0].e, P, out)
+    full = np.empty((6, 6))
+    unpack_upper(out, full)
+    return full
 
 
 def new_record(dtype: np.dtype) -> np.recarray:
@@ -280,7 +303,7 @@ def _step(s, P, w_in, y, mag, gps_speed, speed_is_ground, mref, dt, p, wk):
     _lowpass_coefficients(s.lp, s.lp_alt, dt, p)
     rest = _at_rest(s, w, y, dt, gyro_bad, p)
     if rest:
-        _drift_update(s.x, P, w, dt, p, wk.gain)
+        _drift_update(s, P, w, dt, p, wk.gain)
         flags |= F_REST
     _gps_fix(s, gps_speed)
     still = _standing_still(s, P, y, rest, dt, p)
@@ -297,6 +320,8 @@ def _step(s, P, w_in, y, mag, gps_speed, speed_is_ground, mref, dt, p, wk):
             flags |= F_ACC_USED
     if _velocity_difference(s, P, y, gps_speed, speed_is_ground, dt, gyro_bad, still, p, wk.gain):
         flags |= F_ACC_USED | F_GPS_COMP
+    if s.tilt_moved != 0.0:  # the drift update moved r and no tilt update followed
+        rebase_tangent(s, P)
     _north_orthogonal(s.n, s.x[0:3])
     flags |= _heading_update(s, P, mag, mref, dt, p, wk)
     return flags
@@ -337,12 +362,12 @@ def _time_update(s, P, w, dt, gyro_bad, p, wk):
     for i in range(3):
         u[i] = w[i] - x[3 + i]
     if dt > 0.0:
-        ch, sh_t, dph = predict(r, s.n, P, u, dt, p, wk.rot, wk.phi_rb, wk.jr, wk.phi_p)
+        ch, sh_t, dph = predict_tangent(r, s.e, s.n, P, u, dt, p, wk)
         s.heading_var += dph
         _qg_integrate(s.q_inertial, u, dt, ch, sh_t)
         if gyro_bad:
             flags |= F_GYRO_BAD
-            s.heading_var += open_for_unknown_rotation(r, P, u, dt, p)
+            s.heading_var += open_tilt_for_unknown_rotation(P, u, dt, p)
     # the prediction, kept for the smoother's heading prior
     for i in range(3):
         s.r_pred[i] = r[i]
@@ -353,13 +378,28 @@ def _time_update(s, P, w, dt, gyro_bad, p, wk):
 
 
 @jit(inline=True)
-def open_for_unknown_rotation(r, P, u, dt, p):
+def unknown_rotation_variance(u, dt, p):
     """A step whose rotation is unknown by up to the gyro's full scale (a missing or saturated
-    reading): the tilt covariance opened by (full scale x dt)^2 on the sphere's tangent plane.
-    Returns that variance, which the heading gets too."""
+    reading): the variance (full scale x dt)^2 by which it opens tilt and heading."""
     un = math.sqrt(u[0] * u[0] + u[1] * u[1] + u[2] * u[2])
     span = p.gyro_range_rps if p.gyro_range_rps < 1e300 else un + 1.0
-    qx = (span * dt) ** 2
+    return (span * dt) ** 2
+
+
+@jit(inline=True)
+def open_tilt_for_unknown_rotation(P, u, dt, p):
+    """The filter's tilt covariance opened for an unknown rotation: qx I2 on dtheta (the 6-state
+    form's qx (I - r r^T)). Returns qx, which the heading gets too."""
+    qx = unknown_rotation_variance(u, dt, p)
+    P[0, 0] += qx
+    P[1, 1] += qx
+    return qx
+
+
+@jit(inline=True)
+def open_for_unknown_rotation(r, P, u, dt, p):
+    """The same for a 6x6 P of eq. (7)'s x (the smoother's prediction): qx (I - r r^T) on P_rr."""
+    qx = unknown_rotation_variance(u, dt, p)
     for i in range(3):
         for j in range(3):
             P[i, j] += qx * ((1.0 if i == j else 0.0) - r[i] * r[j])
@@ -420,9 +460,15 @@ def _at_rest(s, w, y, dt, gyro_bad, p):
 
 
 @jit(inline=True)
-def _drift_update(x, P, w, dt, p, k):
-    """At rest the gyro reads its own drift: y_w = dw + noise (C = [0 I]), noise variance density^2 / dt."""
-    _update3(x, P, 3, w[0] - x[3], w[1] - x[4], w[2] - x[5], p.gyro_noise_density * p.gyro_noise_density / dt, k)
+def _drift_update(s, P, w, dt, p, k):
+    """At rest the gyro reads its own drift: y_w = dw + noise (C = [0 I]), noise variance density^2 / dt.
+
+    r moves by E dtheta and is left so (not unit, P on the old plane) for the tilt update that
+    follows, as the 6-state filter left it for its projection; `rebase_tangent` settles it.
+    """
+    x = s.x
+    _update_drift(s, P, w[0] - x[3], w[1] - x[4], w[2] - x[5], p.gyro_noise_density * p.gyro_noise_density / dt, k)
+    s.tilt_moved = 1.0
 
 
 @jit(inline=True)
@@ -472,9 +518,7 @@ def _standing_still(s, P, y, rest, dt, p):
         # through its last metres is quiet, and its last fix can say 0.2 m/s, while the force is
         # 10 deg off gravity)
         e2 = (y[0] - r[0]) ** 2 + (y[1] - r[1]) ** 2 + (y[2] - r[2]) ** 2
-        if e2 <= STILL_JUMP_CHI2 * (
-            p.acc_noise_density_g * p.acc_noise_density_g / dt + 0.5 * (P[0, 0] + P[1, 1] + P[2, 2])
-        ):
+        if e2 <= STILL_JUMP_CHI2 * (p.acc_noise_density_g * p.acc_noise_density_g / dt + 0.5 * (P[0, 0] + P[1, 1])):
             s.still = 1.0
             for i in range(3):
                 ref[i] = y[i]
@@ -564,8 +608,7 @@ def _velocity_difference(s, P, y, gps_speed, speed_is_ground, dt, gyro_bad, stil
             sv = p.gps_speed_noise_mps / (G0 * span)
             rvar = p.acc_noise_g * p.acc_noise_g + 2.0 * sv * sv
             r = s.x[0:3]
-            _update3(s.x, P, 0, m0 - r[0], m1 - r[1], m2 - r[2], rvar, k)
-            project_to_sphere(r, P)
+            _update_tilt(s, P, m0 - r[0], m1 - r[1], m2 - r[2], rvar, k)
             s.vel_update_t_s = s.clock_s
             used = True
     acc[0] = 0.0
@@ -603,7 +646,8 @@ def _inertial_average(s, y0, y1, y2, restart):
 def _accelerometer_update(s, P, y0, y1, y2, w, dt, still, skip, p, k):
     """Eqs. (8) and (13): y = C x + noise with C = [I 0]. R is white noise plus the motion the
     averaged force still carries (coloured, fusion.acceleration); a force more than acc_gate_g off
-    1 g is no tilt measurement. r is renormalised and P projected after the update. True if used.
+    1 g is no tilt measurement. r is renormalised and the basis of its tangent plane turned with it
+    after the update (`_update_tilt`). True if used.
 
     Standing still the force is gravity and nothing else: the sample itself with the accelerometer's
     white noise (a calibration residual is the same in every sample: it moves the accelerometer's
@@ -620,7 +664,7 @@ def _accelerometer_update(s, P, y0, y1, y2, w, dt, still, skip, p, k):
         s.motion_m2 = 0.0
         rvar = p.acc_noise_density_g * p.acc_noise_density_g / dt
     else:
-        ptilt = 0.5 * (P[0, 0] + P[1, 1] + P[2, 2])
+        ptilt = 0.5 * (P[0, 0] + P[1, 1])  # trace P_rr / 2
         m2 = motion_envelope(
             s.motion_m2,
             y0,
@@ -643,8 +687,7 @@ def _accelerometer_update(s, P, y0, y1, y2, w, dt, still, skip, p, k):
     s.acc_var = rvar
     if skip or not (abs(ny - 1.0) <= p.acc_gate_g):
         return False
-    _update3(x, P, 0, nu0, nu1, nu2, rvar, k)
-    project_to_sphere(r, P)
+    _update_tilt(s, P, nu0, nu1, nu2, rvar, k)
     return True
 
 
@@ -751,7 +794,7 @@ def _north_update(s, P, mag, sin_dip, mref, p, wk):
         s.heading_set = 1.0
     else:
         td2 = min(sin_dip * sin_dip / max(1.0 - sin_dip * sin_dip, 1e-12), TAN2_DIP_MAX)
-        rh = p.mag_heading_noise_rad * p.mag_heading_noise_rad + td2 * 0.5 * (P[0, 0] + P[1, 1] + P[2, 2])
+        rh = p.mag_heading_noise_rad * p.mag_heading_noise_rad + td2 * 0.5 * (P[0, 0] + P[1, 1])
         delta = heading_innovation(n, nm, r)
         kh = s.heading_var / (s.heading_var + rh)
         n_prev = wk.n_prev
@@ -779,19 +822,25 @@ def _init(s, P, w, y, p):
     r = x[0:3]
     t2 = p.tilt_init_std_rad * p.tilt_init_std_rad
     b2 = p.bias_init_std_rps * p.bias_init_std_rps
-    for i in range(6):
-        for j in range(6):
+    for i in range(5):
+        for j in range(5):
             P[i, j] = 0.0
+    P[0, 0] = t2  # t2 I2 on the tangent plane: t2 (I - r r^T) in the 6-state form
+    P[1, 1] = t2
     for i in range(3):
-        for j in range(3):
-            P[i, j] = t2 * ((1.0 if i == j else 0.0) - r[i] * r[j])
-        P[3 + i, 3 + i] = b2
+        P[2 + i, 2 + i] = b2
     # north: from the field if there is one, else the horizontal projection of body X (heading 0)
     n = s.n
     n[0], n[1], n[2] = 1.0, 0.0, 0.0
     if not orthonormalise(n, r):
         n[0], n[1], n[2] = 0.0, 0.0, 1.0
         orthonormalise(n, r)
+    # the tangent plane's basis: e1 = n (unit, perpendicular to r), e2 = r x e1
+    e = s.e
+    for i in range(3):
+        e[0, i] = n[i]
+    _cross_into(r, e[0], e[1])
+    s.tilt_moved = 0.0
     s.heading_var = p.heading_init_std_rad * p.heading_init_std_rad
     s.heading_set = 0.0
     s.mag_ref_set = 0.0
@@ -823,7 +872,9 @@ def _init(s, P, w, y, p):
 
 @jit(inline=True)
 def predict(r, n, P, u, dt, p, rot, phi_rb, jr, tmp):
-    """Time update over dt at bias-corrected rate u: r and n rotated exactly, P = Phi P Phi^T + Q.
+    """Time update over dt at bias-corrected rate u: r and n rotated exactly, P = Phi P Phi^T + Q,
+    with the 6x6 P of eq. (7)'s x: the RTS smoother's prediction (fusion.smoother), which reads the
+    filter's covariance in that form (`forward` stores it so). The filter's own: `predict_tangent`.
 
     Returns the half-angle terms of the step's rotation and the heading variance it adds.
     """
@@ -901,14 +952,146 @@ def predict(r, n, P, u, dt, p, rot, phi_rb, jr, tmp):
 
 
 @jit(inline=True)
-def _update3(x, P, off, nu0, nu1, nu2, rvar, k):
-    """Measurement update of a 3-vector observing states off..off+2 directly (C = [I 0] or [0 I])."""
-    s00 = P[off, off] + rvar
-    s11 = P[off + 1, off + 1] + rvar
-    s22 = P[off + 2, off + 2] + rvar
-    s01 = P[off, off + 1]
-    s02 = P[off, off + 2]
-    s12 = P[off + 1, off + 2]
+def predict_tangent(r, e, n, P, u, dt, p, wk):
+    """Time update over dt at bias-corrected rate u (eqs. 9-12), P over [dtheta, dw]: r, n and the
+    tangent plane's basis rotated exactly, P = Phi P Phi^T + Q.
+
+    The basis turns with r (e_i' = Exp(-u dt) e_i), so the tilt block of Phi is I2 and the drift's is
+    A = E'^T Phi_rb = -dt E^T [r x] Jr(-u dt) (Phi_rb = -dt Exp(-u dt) [r x] Jr, ekf_model), whose rows
+    are dt e2^T Jr and -dt e1^T Jr (e1 x e2 = r): from the old basis, not the rotated one, so P's
+    update need not wait for the rotation. P_tt' = P_tt + A P_bt + P_tb A^T + A P_bb A^T,
+    P_tb' = P_tb + A P_bb, P_bb' = P_bb: what `predict` does with the 6x6, in a third of the
+    products. Q as there, in the basis: qa I2, Q_tb = qx E'^T [r' x].
+    Returns the half-angle terms of the step's rotation and the heading variance it adds.
+    """
+    rot = wk.rot
+    jr = wk.jr
+    ch, sh_t = rotation_and_jacobian(-u[0] * dt, -u[1] * dt, -u[2] * dt, rot, jr)
+    # A (2x3) from the old basis, then G = A P_bb
+    at = wk.a_tb
+    gt = wk.g_tb
+    for j in range(3):
+        at[0, j] = dt * (e[1, 0] * jr[0, j] + e[1, 1] * jr[1, j] + e[1, 2] * jr[2, j])
+        at[1, j] = -dt * (e[0, 0] * jr[0, j] + e[0, 1] * jr[1, j] + e[0, 2] * jr[2, j])
+    for i in range(2):
+        for j in range(3):
+            gt[i, j] = at[i, 0] * P[2, 2 + j] + at[i, 1] * P[3, 2 + j] + at[i, 2] * P[4, 2 + j]
+    for i in range(2):
+        for j in range(i, 2):
+            v = P[i, j]
+            for m in range(3):
+                v += at[i, m] * P[j, 2 + m] + P[i, 2 + m] * at[j, m] + gt[i, m] * at[j, m]
+            P[i, j] = v
+            P[j, i] = v
+    for i in range(2):
+        for m in range(3):
+            v = P[i, 2 + m] + gt[i, m]
+            P[i, 2 + m] = v
+            P[2 + m, i] = v
+    r0 = rot[0, 0] * r[0] + rot[0, 1] * r[1] + rot[0, 2] * r[2]
+    r1 = rot[1, 0] * r[0] + rot[1, 1] * r[1] + rot[1, 2] * r[2]
+    r2 = rot[2, 0] * r[0] + rot[2, 1] * r[1] + rot[2, 2] * r[2]
+    n0 = rot[0, 0] * n[0] + rot[0, 1] * n[1] + rot[0, 2] * n[2]
+    n1 = rot[1, 0] * n[0] + rot[1, 1] * n[1] + rot[1, 2] * n[2]
+    n2 = rot[2, 0] * n[0] + rot[2, 1] * n[1] + rot[2, 2] * n[2]
+    f = unit_factor(r0 * r0 + r1 * r1 + r2 * r2)
+    r[0], r[1], r[2] = r0 * f, r1 * f, r2 * f
+    n[0], n[1], n[2] = n0, n1, n2
+    # e1 rotated, kept perpendicular to r and unit against rounding; e2 = r x e1
+    a0 = rot[0, 0] * e[0, 0] + rot[0, 1] * e[0, 1] + rot[0, 2] * e[0, 2]
+    a1 = rot[1, 0] * e[0, 0] + rot[1, 1] * e[0, 1] + rot[1, 2] * e[0, 2]
+    a2 = rot[2, 0] * e[0, 0] + rot[2, 1] * e[0, 1] + rot[2, 2] * e[0, 2]
+    d = a0 * r[0] + a1 * r[1] + a2 * r[2]
+    a0 -= d * r[0]
+    a1 -= d * r[1]
+    a2 -= d * r[2]
+    g = unit_factor(a0 * a0 + a1 * a1 + a2 * a2)
+    e[0, 0], e[0, 1], e[0, 2] = a0 * g, a1 * g, a2 * g
+    _cross_into(r, e[0], e[1])
+    # Q: angle noise from gyro white noise, scale error and integrated drift walk (Van Loan, first terms)
+    un2 = u[0] * u[0] + u[1] * u[1] + u[2] * u[2]
+    qg = p.gyro_noise_density * p.gyro_noise_density * dt
+    qs = p.gyro_scale_error * p.gyro_scale_error * un2 * p.gyro_scale_corr_s * dt  # (scale error x |u|)^2, no sqrt
+    qb = p.gyro_bias_walk * p.gyro_bias_walk
+    qa = qg + qs + qb * dt * dt * dt / 3.0
+    qx = -qb * dt * dt / 2.0
+    P[0, 0] += qa
+    P[1, 1] += qa
+    # Q_tb = qx E'^T [r' x]: its rows are qx (e1 x r)^T = -qx e2^T and qx (e2 x r)^T = qx e1^T
+    for m in range(3):
+        v0 = P[0, 2 + m] - qx * e[1, m]
+        v1 = P[1, 2 + m] + qx * e[0, m]
+        P[0, 2 + m] = v0
+        P[2 + m, 0] = v0
+        P[1, 2 + m] = v1
+        P[2 + m, 1] = v1
+    for i in range(2, 5):
+        P[i, i] += qb * dt
+    # heading variance: same angle noise plus drift uncertainty about up
+    pbu = 0.0
+    for i in range(3):
+        for j in range(3):
+            pbu += r[i] * P[2 + i, 2 + j] * r[j]
+    return ch, sh_t, qa + pbu * dt * dt
+
+
+@jit(inline=True)
+def _update_tilt(s, P, nu0, nu1, nu2, rvar, k):
+    """Measurement update of r by a 3-vector y = r + noise (C = [I 0], eqs. 8, 13), noise rvar I3.
+
+    With P tangent, the 3-D update is exactly a 2-D one on nu2 = E^T nu with S2 = P_tt + rvar I2
+    (Woodbury: S^-1 = E S2^-1 E^T + r r^T / rvar, and P's r rows are E P_t.). r <- r + E dtheta,
+    then unit, with the basis turned onto the new plane (`rebase_tangent`).
+    """
+    x = s.x
+    e = s.e
+    n0 = e[0, 0] * nu0 + e[0, 1] * nu1 + e[0, 2] * nu2
+    n1 = e[1, 0] * nu0 + e[1, 1] * nu1 + e[1, 2] * nu2
+    s00 = P[0, 0] + rvar
+    s11 = P[1, 1] + rvar
+    s01 = P[0, 1]
+    det = s00 * s11 - s01 * s01
+    if not (det > 0.0):
+        return
+    inv = 1.0 / det
+    for i in range(5):
+        p0 = P[i, 0]
+        p1 = P[i, 1]
+        k[i, 0] = (p0 * s11 - p1 * s01) * inv
+        k[i, 1] = (p1 * s00 - p0 * s01) * inv
+    dth0 = k[0, 0] * n0 + k[0, 1] * n1
+    dth1 = k[1, 0] * n0 + k[1, 1] * n1
+    for i in range(3):
+        x[i] += e[0, i] * dth0 + e[1, i] * dth1
+        x[3 + i] += k[2 + i, 0] * n0 + k[2 + i, 1] * n1
+    # P <- P - K C P (C P = rows 0-1 of P, kept in k[:, 3:5]), symmetric: upper triangle mirrored
+    for j in range(5):
+        k[j, 3] = P[0, j]
+        k[j, 4] = P[1, j]
+    for i in range(5):
+        k0 = k[i, 0]
+        k1 = k[i, 1]
+        for j in range(i, 5):
+            v = P[i, j] - (k0 * k[j, 3] + k1 * k[j, 4])
+            P[i, j] = v
+            P[j, i] = v
+    rebase_tangent(s, P)
+
+
+@jit(inline=True)
+def _update_drift(s, P, nu0, nu1, nu2, rvar, k):
+    """Measurement update of the drift by a 3-vector y = dw + noise (C = [0 I]), noise rvar I3.
+
+    r moves by E dtheta (the drift's correlation with the tilt) and is not made unit here.
+    """
+    x = s.x
+    e = s.e
+    s00 = P[2, 2] + rvar
+    s11 = P[3, 3] + rvar
+    s22 = P[4, 4] + rvar
+    s01 = P[2, 3]
+    s02 = P[2, 4]
+    s12 = P[3, 4]
     c00 = s11 * s22 - s12 * s12
     c01 = s02 * s12 - s01 * s22
     c02 = s01 * s12 - s02 * s11
@@ -919,29 +1102,123 @@ def _update3(x, P, off, nu0, nu1, nu2, rvar, k):
     if not (det > 0.0):
         return
     inv = 1.0 / det
-    for i in range(6):
-        p0 = P[i, off]
-        p1 = P[i, off + 1]
-        p2 = P[i, off + 2]
+    for i in range(5):
+        p0 = P[i, 2]
+        p1 = P[i, 3]
+        p2 = P[i, 4]
         k[i, 0] = (p0 * c00 + p1 * c01 + p2 * c02) * inv
         k[i, 1] = (p0 * c01 + p1 * c11 + p2 * c12) * inv
         k[i, 2] = (p0 * c02 + p1 * c12 + p2 * c22) * inv
-    for i in range(6):
-        x[i] += k[i, 0] * nu0 + k[i, 1] * nu1 + k[i, 2] * nu2
-    # P <- P - K C P (C P = rows off..off+2 of P, kept in k[:, 3:]); K C P = P C^T S^-1 C P is
-    # symmetric, so the upper triangle is computed and mirrored
-    for j in range(6):
-        k[j, 3] = P[off, j]
-        k[j, 4] = P[off + 1, j]
-        k[j, 5] = P[off + 2, j]
-    for i in range(6):
+    dth0 = k[0, 0] * nu0 + k[0, 1] * nu1 + k[0, 2] * nu2
+    dth1 = k[1, 0] * nu0 + k[1, 1] * nu1 + k[1, 2] * nu2
+    for i in range(3):
+        x[i] += e[0, i] * dth0 + e[1, i] * dth1
+        x[3 + i] += k[2 + i, 0] * nu0 + k[2 + i, 1] * nu1 + k[2 + i, 2] * nu2
+    # P <- P - K C P (C P = rows 2-4 of P, kept in k[:, 3:]), symmetric: upper triangle mirrored
+    for j in range(5):
+        k[j, 3] = P[2, j]
+        k[j, 4] = P[3, j]
+        k[j, 5] = P[4, j]
+    for i in range(5):
         k0 = k[i, 0]
         k1 = k[i, 1]
         k2 = k[i, 2]
-        for j in range(i, 6):
+        for j in range(i, 5):
             v = P[i, j] - (k0 * k[j, 3] + k1 * k[j, 4] + k2 * k[j, 5])
             P[i, j] = v
             P[j, i] = v
+
+
+@jit(inline=True)
+def rebase_tangent(s, P):
+    """r made unit after an update moved it, the basis turned onto its new tangent plane, and P
+    expressed there.
+
+    The basis turns by the smallest rotation taking the old plane's normal m = e1 x e2 to the new r:
+    e_i' = e_i - beta_i (m + r) / (1 + m.r), beta = E^T r, m.r = sqrt(1 - |beta|^2) (a rotation, so
+    the basis stays orthonormal; for a small correction no square root or division). Old coordinates to new: M = E'^T E = I - beta beta^T / (1 + m.r), so
+    P_tt <- M P_tt M^T, P_tb <- M P_tb, and the 6x6 embedding is what `project_to_sphere` gives:
+    (I - r r^T) E P E^T (I - r r^T) = E' M P M^T E'^T.
+    """
+    r = s.x[0:3]
+    e = s.e
+    m0 = e[0, 1] * e[1, 2] - e[0, 2] * e[1, 1]
+    m1 = e[0, 2] * e[1, 0] - e[0, 0] * e[1, 2]
+    m2 = e[0, 0] * e[1, 1] - e[0, 1] * e[1, 0]
+    f = unit_factor_near(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+    r[0] *= f
+    r[1] *= f
+    r[2] *= f
+    b0 = e[0, 0] * r[0] + e[0, 1] * r[1] + e[0, 2] * r[2]
+    b1 = e[1, 0] * r[0] + e[1, 1] * r[1] + e[1, 2] * r[2]
+    g = half_turn_factor(b0 * b0 + b1 * b1, m0 * r[0] + m1 * r[1] + m2 * r[2])  # 1 / (1 + m.r)
+    w0 = m0 + r[0]
+    w1 = m1 + r[1]
+    w2 = m2 + r[2]
+    gb0 = g * b0
+    gb1 = g * b1
+    m00 = 1.0 - gb0 * b0
+    m01 = -gb0 * b1
+    m11 = 1.0 - gb1 * b1
+    p00 = P[0, 0]
+    p01 = P[0, 1]
+    p11 = P[1, 1]
+    t00 = m00 * p00 + m01 * p01
+    t01 = m00 * p01 + m01 * p11
+    t10 = m01 * p00 + m11 * p01
+    t11 = m01 * p01 + m11 * p11
+    P[0, 0] = t00 * m00 + t01 * m01
+    v = t00 * m01 + t01 * m11
+    P[0, 1] = v
+    P[1, 0] = v
+    P[1, 1] = t10 * m01 + t11 * m11
+    for j in range(2, 5):
+        q0 = P[0, j]
+        q1 = P[1, j]
+        v0 = m00 * q0 + m01 * q1
+        v1 = m01 * q0 + m11 * q1
+        P[0, j] = v0
+        P[j, 0] = v0
+        P[1, j] = v1
+        P[j, 1] = v1
+    e[0, 0] -= gb0 * w0
+    e[0, 1] -= gb0 * w1
+    e[0, 2] -= gb0 * w2
+    e[1, 0] -= gb1 * w0
+    e[1, 1] -= gb1 * w1
+    e[1, 2] -= gb1 * w2
+    s.tilt_moved = 0.0
+
+
+@jit(inline=True)
+def _cross_into(a, b, out):
+    """out = a x b."""
+    out[0] = a[1] * b[2] - a[2] * b[1]
+    out[1] = a[2] * b[0] - a[0] * b[2]
+    out[2] = a[0] * b[1] - a[1] * b[0]
+
+
+@jit(inline=True)
+def tilt_rr(e, P, i, j):
+    """Element (i, j) of the 3x3 tilt covariance P_rr = E P_tt E^T (the 6-state filter's r block)."""
+    return e[0, i] * (P[0, 0] * e[0, j] + P[0, 1] * e[1, j]) + e[1, i] * (P[0, 1] * e[0, j] + P[1, 1] * e[1, j])
+
+
+@jit(inline=True)
+def embed_upper(e, P, out):
+    """out (21,): the upper triangle, row by row, of the 6x6 covariance of eq. (7)'s x that P over
+    [dtheta, dw] stands for: P_rr = E P_tt E^T, P_rb = E P_tb, P_bb (`unpack_upper` reads it)."""
+    m = 0
+    for i in range(6):
+        for j in range(i, 6):
+            if j < 3:
+                v = tilt_rr(e, P, i, j)
+            elif i < 3:
+                v = e[0, i] * P[0, j - 1] + e[1, i] * P[1, j - 1]
+            else:
+                v = P[i - 1, j - 1]
+            out[m] = v
+            m += 1
 
 
 @jit(inline=True)
@@ -1038,8 +1315,8 @@ def forward(
 ):
     """Batch forward pass: filter_step over every sample, storing what the smoother reads.
 
-    Per sample: the state xs (6), P's upper triangle row by row in ps (21: P is exactly symmetric,
-    every stage mirrors what it writes; `unpack_upper`), the filtered heading psi_filt and its
+    Per sample: the state xs (6), the upper triangle of P's 6x6 embedding row by row in ps (21:
+    `embed_upper`, `unpack_upper`; P is exactly symmetric, every stage mirrors what it writes), the filtered heading psi_filt and its
     variance phs, the heading prior after the time update (psi_pred, ph_pred) and the flags: 32
     numbers, where the full P, north and the quasi-inertial frame were 53 (the smoother read
     north only for the heading, and the frame is pass 1's).
@@ -1057,11 +1334,7 @@ def forward(
         flags[k] = f
         for i in range(6):
             xs[k, i] = x[i]
-        m = 0
-        for i in range(6):
-            for j in range(i, 6):
-                ps[k, m] = P[i, j]
-                m += 1
+        embed_upper(s.e, P, ps[k])
         psi_filt[k] = paper_heading(x[0:3], s.n)
         phs[k] = s.heading_var
         psi_pred[k] = paper_heading(s.r_pred, s.n_pred)
@@ -1125,7 +1398,8 @@ FORWARD_STORED = ("xs", "ps", "psi_filt", "phs", "psi_pred", "ph_pred", "flags")
 
 @jit
 def forward_compact(t, gyro, y, mag, gps_speed, ground, mref, prm, rs, bs, psis, prr, phs, flags, st, P, work, t_prev):
-    """Forward pass storing only the outputs (r, drift, heading, 6 unique P_rr terms): the live numbers.
+    """Forward pass storing only the outputs (r, drift, heading, 6 unique terms of P_rr = E P_tt E^T):
+    the live numbers.
 
     st, P, work as for `forward`, or the state a previous call left (a file fused in chunks);
     t_prev: the time of the sample before t[0] in that case, NaN for a first call.
@@ -1146,10 +1420,11 @@ def forward_compact(t, gyro, y, mag, gps_speed, ground, mref, prm, rs, bs, psis,
             rs[k, i] = x[i]
             bs[k, i] = x[3 + i]
         psis[k] = paper_heading(x[0:3], s.n)
-        prr[k, 0] = P[0, 0]
-        prr[k, 1] = P[1, 1]
-        prr[k, 2] = P[2, 2]
-        prr[k, 3] = P[0, 1]
-        prr[k, 4] = P[0, 2]
-        prr[k, 5] = P[1, 2]
+        e = s.e
+        prr[k, 0] = tilt_rr(e, P, 0, 0)
+        prr[k, 1] = tilt_rr(e, P, 1, 1)
+        prr[k, 2] = tilt_rr(e, P, 2, 2)
+        prr[k, 3] = tilt_rr(e, P, 0, 1)
+        prr[k, 4] = tilt_rr(e, P, 0, 2)
+        prr[k, 5] = tilt_rr(e, P, 1, 2)
         phs[k] = s.heading_var

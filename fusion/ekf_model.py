@@ -114,6 +114,34 @@ def unit_factor(norm2):
     return 1.0 / math.sqrt(norm2)
 
 
+# After a measurement update moves r by dtheta on its tangent plane, |r|^2 = 1 + |dtheta|^2: within this
+# of 1 (dtheta up to 10 mrad) 1/sqrt is its series to the e^4 term (the first left out, 63/256 e^5, is
+# below 3e-21 there), evaluated in Estrin's form: a shorter chain than a square root and a division
+UNIT_SERIES_MAX = 1e-4
+
+
+@jit(inline=True)
+def unit_factor_near(norm2):
+    """1/sqrt(norm2) for a norm2 near 1 but not within UNIT_NEWTON_MAX (r after an update): its
+    series within UNIT_SERIES_MAX of 1, else one square root and a division."""
+    e = norm2 - 1.0
+    if -UNIT_SERIES_MAX <= e <= UNIT_SERIES_MAX:
+        e2 = e * e
+        return (1.0 - 0.5 * e) + e2 * ((0.375 - 0.3125 * e) + e2 * 0.2734375)
+    return 1.0 / math.sqrt(norm2)
+
+
+@jit(inline=True)
+def half_turn_factor(h, c):
+    """1 / (1 + c) for the smallest rotation taking a unit vector m to a unit vector r, c = m.r, whose
+    components off m have squared norm h (c = sqrt(1 - h)): below UNIT_SERIES_MAX its series in h,
+    (1 - sqrt(1 - h)) / h to h^3 (the first term left out, 7/256 h^4, is below 3e-18), no division."""
+    if h <= UNIT_SERIES_MAX:
+        h2 = h * h
+        return (0.5 + 0.125 * h) + h2 * (0.0625 + 0.0390625 * h)
+    return 1.0 / (1.0 + c)
+
+
 @jit(inline=True)
 def rotation_and_jacobian(p0, p1, p2, rot, jr):
     """rot = Exp(p) and jr = Jr(p): from their coefficients' series for small angles, else from one

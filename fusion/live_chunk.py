@@ -45,7 +45,7 @@ from fusion.airdata import (
     CausalAltitude,
     pressure_altitude_m,
 )
-from fusion.attitude import F_REST, G0, FilterParams, _step, new_state, paper_heading
+from fusion.attitude import F_REST, G0, FilterParams, _step, new_state, paper_heading, tilt_rr
 from fusion.columns import FUSED_COLUMNS
 from fusion.jit import NUMBA_ENABLED, jit
 from fusion.pipeline import HEADING_UNKNOWN_STD_DEG
@@ -230,11 +230,13 @@ def fuse_piece(
             den = r1 * r1 + r2 * r2
             den = den if (den >= 1e-12 or den != den) else 1e-12
             ga, gb = r2 / den, r1 / den
-            var_g = ga * ga * P[1, 1] - ga * gb * (P[1, 2] + P[1, 2]) + gb * gb * P[2, 2]
+            e = s.e  # P_rr = E P_tt E^T (fusion.attitude.tilt_rr)
+            p12 = tilt_rr(e, P, 1, 2)
+            var_g = ga * ga * tilt_rr(e, P, 1, 1) - ga * gb * (p12 + p12) + gb * gb * tilt_rr(e, P, 2, 2)
             tilt = 1.0 - r0 * r0
             tilt = tilt if (tilt >= 1e-12 or tilt != tilt) else 1e-12
             out[ROLL_STD, k] = math.sqrt(_max0(var_g)) * _RAD_TO_DEG
-            out[PITCH_STD, k] = math.sqrt(_max0(P[0, 0] / tilt)) * _RAD_TO_DEG
+            out[PITCH_STD, k] = math.sqrt(_max0(tilt_rr(e, P, 0, 0) / tilt)) * _RAD_TO_DEG
         out[HEADING_STD, k] = heading_std
         if hide_unknown_heading and not (heading_std <= HEADING_UNKNOWN_STD_DEG):
             out[HEADING, k] = math.nan

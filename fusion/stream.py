@@ -37,6 +37,7 @@ from fusion.attitude import (
     F_REST,
     G0,
     FilterParams,
+    covariance6,
     filter_step,
     new_state,
     paper_heading,
@@ -122,7 +123,7 @@ class StreamingFusion:
         den = max(r2 * r2 + r3 * r3, 1e-12)
         jg = np.array([0.0, r3 / den, -r2 / den])
         jt = np.array([1.0 / math.sqrt(max(1.0 - r1 * r1, 1e-12)), 0.0, 0.0])
-        prr = P[:3, :3]
+        prr = covariance6(self._st, P)[:3, :3]
         heading = math.nan
         heading_std = math.nan
         if self._has_mag:

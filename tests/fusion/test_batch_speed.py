@@ -11,6 +11,7 @@ from scipy.signal import lfilter, lfilter_zi
 from fusion.attitude import (
     FORWARD_STORED,
     FilterParams,
+    covariance6,
     filter_step,
     forward,
     forward_arrays,
@@ -75,16 +76,19 @@ def test_compiled_centred_average_is_cut_at_breaks():
 
 
 def _stepped(t, gyro, y, mag, gps, ground, mref, prm):
-    """The filter sample by sample (filter_step): its frame, flags and P after every sample."""
+    """The filter sample by sample (filter_step): its frame, flags, P (5x5, over the tilt on the
+    tangent plane and the drift) and its 6x6 embedding after every sample."""
     n = t.shape[0]
     st, P, work = new_state()
-    qgs, flags, ps = np.zeros((n, 4)), np.zeros(n, dtype=np.int64), np.zeros((n, 6, 6))
+    qgs, flags = np.zeros((n, 4)), np.zeros(n, dtype=np.int64)
+    ps, p6s = np.zeros((n, 5, 5)), np.zeros((n, 6, 6))
     for k in range(n):
         dt = t[k] - t[k - 1] if k > 0 else 0.0
         flags[k] = filter_step(st, P, gyro[k], y[k], mag[k], gps[k], ground[k], mref[k], dt, prm, work)
         qgs[k] = st.q_inertial[0]
         ps[k] = P
-    return qgs, flags, ps
+        p6s[k] = covariance6(st, P)
+    return qgs, flags, ps, p6s
 
 
 def _moving_board(n=3000, rate=100.0):
@@ -108,7 +112,7 @@ def test_first_pass_frame_and_flags_equal_the_filter_step_by_step():
     inputs = _moving_board()
     n = inputs[0].shape[0]
     prm = FilterParams().record()
-    qgs_ref, flags_ref, _ = _stepped(*inputs, prm)
+    qgs_ref, flags_ref, _, _ = _stepped(*inputs, prm)
     full = forward_arrays(n)
     forward(*inputs, prm, *(full[k] for k in FORWARD_STORED), full["st"], full["P"], full["work"])
     flags = np.zeros(n, dtype=np.int64)
@@ -119,14 +123,15 @@ def test_first_pass_frame_and_flags_equal_the_filter_step_by_step():
 
 
 def test_forward_stores_the_covariance_exactly_as_its_upper_triangle():
-    """forward keeps 21 numbers of P a sample: that is all of P only because every stage of the
-    step writes P exactly symmetric (a rounding left in one half would be lost). Checked on every
-    sample, through rest, standing, the field's updates and GPS fixes."""
+    """forward keeps 21 numbers a sample, the upper triangle of P's 6x6 embedding (what the
+    smoother reads): that is all of P only because every stage of the step writes P exactly
+    symmetric (a rounding left in one half would be lost). Checked on every sample, through rest,
+    standing, the field's updates and GPS fixes."""
     inputs = _moving_board()
     n = inputs[0].shape[0]
     prm = FilterParams().record()
-    _, flags, ps_ref = _stepped(*inputs, prm)
-    assert np.array_equal(ps_ref, np.swapaxes(ps_ref, 1, 2))
+    _, flags, p5s, ps_ref = _stepped(*inputs, prm)
+    assert np.array_equal(p5s, np.swapaxes(p5s, 1, 2))
     assert len(set(flags.tolist())) > 3  # several stages ran
     full = forward_arrays(n)
     forward(*inputs, prm, *(full[k] for k in FORWARD_STORED), *new_state())

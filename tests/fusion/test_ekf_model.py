@@ -13,10 +13,12 @@ from fusion.ekf_model import (
     continuous_jacobian,
     continuous_model,
     discrete_jacobian,
+    half_turn_factor,
     propagate,
     rotation_and_jacobian,
     sinc_series,
     unit_factor,
+    unit_factor_near,
     versine_series,
 )
 
@@ -125,3 +127,19 @@ def test_unit_factor_to_an_ulp_of_one_over_the_norm(e):
     want = 1 / np.sqrt(np.longdouble(norm2))
     assert abs(np.longdouble(unit_factor(norm2)) - want) <= 1.5 * np.spacing(float(want))
     assert abs(e) > UNIT_NEWTON_MAX or unit_factor(norm2) == 1.0 - 0.5 * e
+
+
+@pytest.mark.parametrize("e", [0.0, 3e-13, -2e-9, 1e-8, -1e-6, 3e-5, -1e-4, 1e-4, 1.01e-4, -0.3, 2.0])
+def test_unit_factor_near_to_an_ulp_of_one_over_the_norm(e):
+    """1/sqrt(norm2) after an update: by its series within UNIT_SERIES_MAX of 1, by sqrt beyond."""
+    norm2 = 1.0 + e
+    want = 1 / np.sqrt(np.longdouble(norm2))
+    assert abs(np.longdouble(unit_factor_near(norm2)) - want) <= 1.5 * np.spacing(float(want))
+
+
+@pytest.mark.parametrize("h", [0.0, 1e-12, 4e-9, 1e-6, 5e-5, 1e-4, 1.01e-4, 0.01, 0.5])
+def test_half_turn_factor_to_an_ulp(h):
+    """1 / (1 + sqrt(1 - h)): by its series below UNIT_SERIES_MAX, from c = sqrt(1 - h) beyond."""
+    want = 1 / (1 + np.sqrt(1 - np.longdouble(h)))
+    got = half_turn_factor(h, math.sqrt(1.0 - h))
+    assert abs(np.longdouble(got) - want) <= 1.5 * np.spacing(float(want))
