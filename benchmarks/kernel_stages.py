@@ -100,23 +100,32 @@ SWITCHES = [
     ),
     (
         8,
-        "accelerometer update: _update3 + project_to_sphere",
+        "accelerometer update: _update_tilt (its rebase_tangent included)",
         [
             (
-                "    _update3(x, P, 0, nu0, nu1, nu2, rvar, k)\n    project_to_sphere(r, P)\n    return True\n",
-                "    if p.prof_skip == 8.0:\n        return True\n    _update3(x, P, 0, nu0, nu1, nu2, rvar, k)\n"
-                "    if p.prof_skip != 9.0:\n        project_to_sphere(r, P)\n    return True\n",
+                "    _update_tilt(s, P, nu0, nu1, nu2, rvar, k)\n    return True\n",
+                "    if p.prof_skip == 8.0:\n        return True\n    _update_tilt(s, P, nu0, nu1, nu2, rvar, k)\n"
+                "    return True\n",
             )
         ],
     ),
-    (9, "accelerometer update: project_to_sphere", []),
     (
-        10,
-        "time update: the covariance (Phi P Phi^T + Q)",
+        9,
+        "accelerometer update: rebase_tangent",
         [
             (
-                "    # tmp = Phi P (rows 0-2",
-                "    if p.prof_skip == 10.0:\n        return ch, sh_t, 0.0\n    # tmp = Phi P (rows 0-2",
+                "    rebase_tangent(s, P)\n\n\n@jit(inline=True)\ndef _update_drift(",
+                "    if p.prof_skip != 9.0:\n        rebase_tangent(s, P)\n\n\n@jit(inline=True)\ndef _update_drift(",
+            )
+        ],
+    ),
+    (
+        10,
+        "time update: the covariance's Phi P Phi^T",
+        [
+            (
+                "    _tangent_transition(e, P, jr, dt, wk)  # P <- Phi P Phi^T\n",
+                "    if p.prof_skip != 10.0:\n        _tangent_transition(e, P, jr, dt, wk)  # P <- Phi P Phi^T\n",
             )
         ],
     ),

@@ -967,27 +967,7 @@ def predict_tangent(r, e, n, P, u, dt, p, wk):
     rot = wk.rot
     jr = wk.jr
     ch, sh_t = rotation_and_jacobian(-u[0] * dt, -u[1] * dt, -u[2] * dt, rot, jr)
-    # A (2x3) from the old basis, then G = A P_bb
-    at = wk.a_tb
-    gt = wk.g_tb
-    for j in range(3):
-        at[0, j] = dt * (e[1, 0] * jr[0, j] + e[1, 1] * jr[1, j] + e[1, 2] * jr[2, j])
-        at[1, j] = -dt * (e[0, 0] * jr[0, j] + e[0, 1] * jr[1, j] + e[0, 2] * jr[2, j])
-    for i in range(2):
-        for j in range(3):
-            gt[i, j] = at[i, 0] * P[2, 2 + j] + at[i, 1] * P[3, 2 + j] + at[i, 2] * P[4, 2 + j]
-    for i in range(2):
-        for j in range(i, 2):
-            v = P[i, j]
-            for m in range(3):
-                v += at[i, m] * P[j, 2 + m] + P[i, 2 + m] * at[j, m] + gt[i, m] * at[j, m]
-            P[i, j] = v
-            P[j, i] = v
-    for i in range(2):
-        for m in range(3):
-            v = P[i, 2 + m] + gt[i, m]
-            P[i, 2 + m] = v
-            P[2 + m, i] = v
+    _tangent_transition(e, P, jr, dt, wk)  # P <- Phi P Phi^T
     r0 = rot[0, 0] * r[0] + rot[0, 1] * r[1] + rot[0, 2] * r[2]
     r1 = rot[1, 0] * r[0] + rot[1, 1] * r[1] + rot[1, 2] * r[2]
     r2 = rot[2, 0] * r[0] + rot[2, 1] * r[1] + rot[2, 2] * r[2]
@@ -1033,6 +1013,32 @@ def predict_tangent(r, e, n, P, u, dt, p, wk):
         for j in range(3):
             pbu += r[i] * P[2 + i, 2 + j] * r[j]
     return ch, sh_t, qa + pbu * dt * dt
+
+
+@jit(inline=True)
+def _tangent_transition(e, P, jr, dt, wk):
+    """P <- Phi P Phi^T over [dtheta, dw] with Phi = [[I2, A], [0, I3]], A = dt [e2^T Jr; -e1^T Jr]
+    (`predict_tangent`), A and G = A P_bb in the scratch."""
+    at = wk.a_tb
+    gt = wk.g_tb
+    for j in range(3):
+        at[0, j] = dt * (e[1, 0] * jr[0, j] + e[1, 1] * jr[1, j] + e[1, 2] * jr[2, j])
+        at[1, j] = -dt * (e[0, 0] * jr[0, j] + e[0, 1] * jr[1, j] + e[0, 2] * jr[2, j])
+    for i in range(2):
+        for j in range(3):
+            gt[i, j] = at[i, 0] * P[2, 2 + j] + at[i, 1] * P[3, 2 + j] + at[i, 2] * P[4, 2 + j]
+    for i in range(2):
+        for j in range(i, 2):
+            v = P[i, j]
+            for m in range(3):
+                v += at[i, m] * P[j, 2 + m] + P[i, 2 + m] * at[j, m] + gt[i, m] * at[j, m]
+            P[i, j] = v
+            P[j, i] = v
+    for i in range(2):
+        for m in range(3):
+            v = P[i, 2 + m] + gt[i, m]
+            P[i, 2 + m] = v
+            P[2 + m, i] = v
 
 
 @jit(inline=True)
