@@ -100,22 +100,12 @@ SWITCHES = [
     ),
     (
         8,
-        "accelerometer update: _update_tilt (its rebase_tangent included)",
+        "accelerometer update: _update_tilt (with its rebase_tangent)",
         [
             (
                 "    _update_tilt(s, P, nu0, nu1, nu2, rvar, k)\n    return True\n",
                 "    if p.prof_skip == 8.0:\n        return True\n    _update_tilt(s, P, nu0, nu1, nu2, rvar, k)\n"
                 "    return True\n",
-            )
-        ],
-    ),
-    (
-        9,
-        "accelerometer update: rebase_tangent",
-        [
-            (
-                "    rebase_tangent(s, P)\n\n\n@jit(inline=True)\ndef _update_drift(",
-                "    if p.prof_skip != 9.0:\n        rebase_tangent(s, P)\n\n\n@jit(inline=True)\ndef _update_drift(",
             )
         ],
     ),
