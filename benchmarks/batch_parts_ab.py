@@ -30,16 +30,17 @@ y = np.ascontiguousarray(acc / G0)
 gps = np.full(n, np.nan)
 ground = np.ones(n)
 mref = np.tile([np.nan, np.nan, 0.0], (n, 1))
+course = np.full((n, 2), np.nan)
 prm = FilterParams().record()
 out = forward_arrays(n)
 
 
 def p1_old():
-    forward(t, w, y, mag, gps, ground, mref, prm, *(out[k] for k in FORWARD_STORED), *new_state())
+    forward(t, w, y, mag, gps, ground, course, mref, prm, *(out[k] for k in FORWARD_STORED), *new_state())
 
 
 def p1_new():
-    forward_frame(t, w, y, mag, gps, ground, mref, prm, out["flags"], out["qgs"], *new_state())
+    forward_frame(t, w, y, mag, gps, ground, course, mref, prm, out["flags"], out["qgs"], *new_state())
 
 
 p1_old()

@@ -49,7 +49,7 @@ def average_direction(t, gyr, acc, mag, params) -> np.ndarray:
     out = forward_arrays(n)
     mref = np.tile(np.array([np.nan, np.nan, 0.0]), (n, 1))
     forward_frame(
-        t, np.ascontiguousarray(gyr), y, np.ascontiguousarray(mag), np.full(n, np.nan), np.ones(n), mref, prm,
+        t, np.ascontiguousarray(gyr), y, np.ascontiguousarray(mag), np.full(n, np.nan), np.ones(n), np.full((n, 2), np.nan), mref, prm,
         out["flags"], out["qgs"], out["st"], out["P"], out["work"],
     )  # fmt: skip
     bad = (out["flags"] & F_GYRO_BAD) != 0

@@ -65,7 +65,7 @@ def kernel(t, w, acc, mag):
         outs = (np.ones((n, 3)), np.ones((n, 3)), np.ones(n), np.ones((n, 6)), np.ones(n), np.ones(n, dtype=np.int64))
         _KERNEL_CACHE[key] = (y, mref, gps, FilterParams().record(), outs)
     y, mref, gps, prm, outs = _KERNEL_CACHE[key]
-    forward_compact(t, w, y, mag, gps, np.ones(n), mref, prm, *outs, *new_state(), np.nan)
+    forward_compact(t, w, y, mag, gps, np.ones(n), np.full((n, 2), np.nan), mref, prm, *outs, *new_state(), np.nan)
 
 
 def main() -> None:

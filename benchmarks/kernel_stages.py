@@ -90,10 +90,10 @@ SWITCHES = [
         "the whole step (what is left: the loop and its outputs)",
         [
             (
-                "        flags[k] = _step(s, P, gyro[k], y[k], mag[k], gps_speed[k], ground[k], mref[k], dt, p, wk)\n"
+                "        flags[k] = _step(s, P, gyro[k], y[k], mag[k], gps_speed[k], ground[k], course[k, 0], course[k, 1], mref[k], dt, p, wk)\n"
                 "        for i in range(3):\n            rs[k, i] = x[i]\n",
                 "        if p.prof_skip != 7.0:\n"
-                "            flags[k] = _step(s, P, gyro[k], y[k], mag[k], gps_speed[k], ground[k], mref[k], dt, p, wk)\n"
+                "            flags[k] = _step(s, P, gyro[k], y[k], mag[k], gps_speed[k], ground[k], course[k, 0], course[k, 1], mref[k], dt, p, wk)\n"
                 "        for i in range(3):\n            rs[k, i] = x[i]\n",
             )
         ],
@@ -150,7 +150,7 @@ ground = np.ones(n)
 outs = (np.ones((n, 3)), np.ones((n, 3)), np.ones(n), np.ones((n, 6)), np.ones(n), np.ones(n, dtype=np.int64))
 recs = {v: FilterParams(prof_skip=float(v)).record() for v in variants}
 def run(v):
-    forward_compact(t, w, y, mag, gps, ground, mref, recs[v], *outs, *new_state(), np.nan)
+    forward_compact(t, w, y, mag, gps, ground, np.full((n, 2), np.nan), mref, recs[v], *outs, *new_state(), np.nan)
 c0 = time.process_time()
 run(0)
 print("compile", time.process_time() - c0, flush=True)

@@ -21,7 +21,10 @@ One sample (`_step`), stage by stage, each a small function numba inlines:
    gravity from the force integrated between them less their velocity change, at each fix,
    in place of the per-sample update;
 7. `_north_orthogonal`, `_heading_update`: heading, a scalar filter on the north direction n
-   (first column of R, eq. 4) from the magnetometer against its reference (fusion.heading).
+   (first column of R, eq. 4) from the magnetometer against its reference (fusion.heading);
+8. `_course_update`: the GPS course over ground, on the ground and fast enough, as a heading
+   measurement through the mount yaw (the board's heading less the course), filtered jointly
+   with the heading: learnt where the field is trusted, carrying the heading where it is not.
 
 `filter_step` is the one entry point per sample: the batch forward passes (`forward`,
 `forward_compact`, `forward_frame`) call the same compiled `_step` and the streaming form
@@ -129,6 +132,13 @@ STATE_DTYPE = np.dtype(
         ("decl_sin", "f8"),
         ("lp", LOWPASS_DTYPE),
         ("lp_alt", LOWPASS_DTYPE),  # coefficients of the last two sample intervals
+        # the GPS course in the heading (`_course_update`): the mount yaw m = board heading less the
+        # course over ground (clockwise, rad), its variance and its covariance with the heading
+        ("mount_yaw_rad", "f8"),
+        ("mount_yaw_var", "f8"),
+        ("heading_mount_cov", "f8"),
+        ("mount_yaw_set", "f8"),  # 1 once a course has set the mount yaw's prior
+        ("course_rejected_n", "f8"),  # courses refused in a row (off the heading less the mount yaw)
     ]
 )
 # Scratch of one step (compiled code allocates nothing: callers pass it in)
@@ -154,6 +164,13 @@ F_MAG_DISTURBED = 8
 F_GPS_COMP = 16
 F_GYRO_BAD = 32  # gyro missing or at its full scale: the rotation of this step is not known
 F_STILL = 64  # at rest and the GPS says standing: the specific force is gravity alone
+F_COURSE_USED = 128  # a GPS course over ground updated heading and mount yaw (`_course_update`)
+
+# a course this far off the heading less the mount yaw, in units of its innovation variance, is
+# refused (Gaussian: once in 1.7 million fixes); this many refused in a row, the board sits otherwise
+# on its vehicle (re-mounted at a stop): the mount yaw is unknown again and learnt afresh
+COURSE_GATE_CHI2 = 25.0
+COURSE_REMOUNT_N = 5
 
 
 # decided in Python before the kernel runs (fusion.pipeline.batch_params), not read by it
@@ -207,6 +224,14 @@ class FilterParams:
     smooth_motion_acc_g: float = 0.0003  # batch, pass 2, hand-held: motion floor of the zero-phase average
     smooth_motion_lever_m: float = 0.2  # batch, pass 2, hand-held: motion_lever_m of the zero-phase average
     gps_speed_noise_mps: float = 0.1  # a fix's speed noise (receivers ~0.05); 0: no velocity difference
+    # the GPS course over ground in the heading (`_course_update`, docs/fusion.md "Heading")
+    use_course: float = 1.0
+    course_min_speed_mps: float = 3.0  # slower, the course is noise (its error grows as 1/speed); walking is slower
+    course_vel_noise_mps: float = 0.1  # a fix's horizontal velocity noise (receivers ~0.05 m/s per axis)
+    course_slip_rad: float = math.radians(1.5)  # the vehicle's side slip: its course off its axis on bends
+    course_latency_s: float = 0.5  # a fix's course is this much older than its sample at most (turns)
+    mount_yaw_walk_rps: float = math.radians(0.02)  # the mount yaw's random walk, rad/sqrt(s): a load settling
+    mount_yaw_along_x_std_rad: float = math.radians(5.0)  # no field: board X along travel, this well
 
     def __post_init__(self):
         if self.motion_model not in MOTION_MODELS:
@@ -259,7 +284,7 @@ def new_record(dtype: np.dtype) -> np.recarray:
 
 
 @jit
-def _step(s, P, w_in, y, mag, gps_speed, speed_is_ground, mref, dt, p, wk):
+def _step(s, P, w_in, y, mag, gps_speed, speed_is_ground, course_rad, course_mps, mref, dt, p, wk):
     """One sample, in the order of the paper's equations; returns its flags (F_*).
 
     filter_step's body, and what the batch loops call per sample. Compiled once, on its own: its
@@ -299,6 +324,8 @@ def _step(s, P, w_in, y, mag, gps_speed, speed_is_ground, mref, dt, p, wk):
         flags |= F_ACC_USED | F_GPS_COMP
     _north_orthogonal(s.n, s.x[0:3])
     flags |= _heading_update(s, P, mag, mref, dt, p, wk)
+    if course_rad == course_rad:  # a fix's course: a call of its own, out of the per-sample path
+        flags |= _course_update(s, course_rad, course_mps, speed_is_ground, dt, p, wk)
     return flags
 
 
@@ -339,6 +366,8 @@ def _time_update(s, P, w, dt, gyro_bad, p, wk):
     if dt > 0.0:
         ch, sh_t, dph = predict(r, s.n, P, u, dt, p, wk.rot, wk.phi_rb, wk.jr, wk.phi_p)
         s.heading_var += dph
+        if s.mount_yaw_set != 0.0:
+            s.mount_yaw_var += p.mount_yaw_walk_rps * p.mount_yaw_walk_rps * dt
         _qg_integrate(s.q_inertial, u, dt, ch, sh_t)
         if gyro_bad:
             flags |= F_GYRO_BAD
@@ -749,17 +778,89 @@ def _north_update(s, P, mag, sin_dip, mref, p, wk):
         n[0], n[1], n[2] = nm[0], nm[1], nm[2]
         s.heading_var = p.mag_heading_noise_rad * p.mag_heading_noise_rad
         s.heading_set = 1.0
+        s.heading_mount_cov = 0.0  # n set outright: a mount yaw assumed without a field is learnt afresh
+        s.mount_yaw_set = 0.0
     else:
         td2 = min(sin_dip * sin_dip / max(1.0 - sin_dip * sin_dip, 1e-12), TAN2_DIP_MAX)
         rh = p.mag_heading_noise_rad * p.mag_heading_noise_rad + td2 * 0.5 * (P[0, 0] + P[1, 1] + P[2, 2])
         delta = heading_innovation(n, nm, r)
-        kh = s.heading_var / (s.heading_var + rh)
+        sh = s.heading_var + rh
+        kh = s.heading_var / sh
         n_prev = wk.n_prev
         n_prev[0], n_prev[1], n_prev[2] = n[0], n[1], n[2]
         rotate_about(n_prev, r, kh * delta, n)
         s.heading_var *= 1.0 - kh
+        # the mount yaw, correlated with the heading through earlier courses, follows (H = [1, 0])
+        cov = s.heading_mount_cov
+        if cov != 0.0:  # 0 until a course has come
+            s.mount_yaw_rad = wrap_pi(s.mount_yaw_rad + cov / sh * delta)
+            s.mount_yaw_var -= cov * cov / sh
+            s.heading_mount_cov = cov * (1.0 - kh)
     orthonormalise(n, r)
     return True
+
+
+@jit
+def _course_update(s, c, v, speed_is_ground, dt, p, wk):
+    """The GPS course over ground as a heading measurement, through the mount yaw m (docs/fusion.md).
+
+    c, v: the course over ground (clockwise from true north, rad) and the ground speed (m/s) of a
+    fix at this sample, NaN otherwise (two numbers, not a row: a row's view passed to the
+    compiled step costs its reference counting every sample, 5-6 % of the kernel). The course is the direction of travel, not the board's heading:
+    board heading h = course + m. Heading and mount yaw are filtered jointly (their variances and
+    covariance): the measurement is course = h - m, H = [1, -1]. Where the field is trusted, both
+    see the course and the field, and m is learnt; where it is disturbed or absent the course
+    carries h through the learnt m. Without any field sample m cannot be learnt: board X is taken
+    along travel (m = 0, within mount_yaw_along_x_std_rad), the assumption the GPS compensation
+    already makes. Used only over the ground (an aircraft crabs by the wind correction angle) and
+    at course_min_speed_mps or faster; its noise is the fix's velocity noise over the speed, the
+    vehicle's side slip and the turn over the fix's latency. With a field, a course far off the
+    heading less m is refused (an outlier), and a run of them means the board was re-mounted: m is
+    learnt afresh. Returns F_COURSE_USED if used.
+    """
+    if not (p.use_course > 0.0 and c == c and speed_is_ground > 0.0 and v >= p.course_min_speed_mps):
+        return 0
+    r = s.x[0:3]
+    u = wk.u
+    yaw_rate = u[0] * r[0] + u[1] * r[1] + u[2] * r[2]
+    lag = yaw_rate * (p.course_latency_s + dt)
+    sn = p.course_vel_noise_mps / v
+    rc = sn * sn + p.course_slip_rad * p.course_slip_rad + lag * lag
+    if s.mount_yaw_set == 0.0:
+        # the first course: with a field, m is unknown (learnt from here); without, board X along travel
+        s.mount_yaw_rad = 0.0
+        s.mount_yaw_var = math.pi * math.pi if s.heading_set != 0.0 else p.mount_yaw_along_x_std_rad**2
+        s.heading_mount_cov = 0.0
+        s.mount_yaw_set = 1.0
+    h = -paper_heading(r, s.n)
+    delta = wrap_pi(c - (h - s.mount_yaw_rad))
+    sc = s.heading_var - 2.0 * s.heading_mount_cov + s.mount_yaw_var + rc
+    if s.heading_set != 0.0 and delta * delta > COURSE_GATE_CHI2 * sc:
+        s.course_rejected_n += 1.0
+        if s.course_rejected_n < COURSE_REMOUNT_N:
+            return 0
+        s.mount_yaw_var = math.pi * math.pi  # re-mounted: m unknown, learnt from this course on
+        s.heading_mount_cov = 0.0
+        sc = s.heading_var + s.mount_yaw_var + rc
+    s.course_rejected_n = 0.0
+    phh, phm, pmm = s.heading_var, s.heading_mount_cov, s.mount_yaw_var
+    gh = phh - phm  # P H^T
+    gm = phm - pmm
+    n_prev = wk.n_prev
+    n_prev[0], n_prev[1], n_prev[2] = s.n[0], s.n[1], s.n[2]
+    rotate_about(n_prev, r, gh / sc * delta, s.n)  # turns the clockwise heading by the angle
+    orthonormalise(s.n, r)
+    s.mount_yaw_rad = wrap_pi(s.mount_yaw_rad + gm / sc * delta)
+    s.heading_var = phh - gh * gh / sc
+    s.heading_mount_cov = phm - gh * gm / sc
+    s.mount_yaw_var = pmm - gm * gm / sc
+    return F_COURSE_USED
+
+
+@jit(inline=True)
+def wrap_pi(a):
+    """The angle a (rad) in [-pi, pi)."""
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @jit
@@ -794,6 +895,11 @@ def _init(s, P, w, y, p):
         orthonormalise(n, r)
     s.heading_var = p.heading_init_std_rad * p.heading_init_std_rad
     s.heading_set = 0.0
+    s.mount_yaw_rad = 0.0
+    s.mount_yaw_var = 0.0
+    s.heading_mount_cov = 0.0
+    s.mount_yaw_set = 0.0
+    s.course_rejected_n = 0.0
     s.mag_ref_set = 0.0
     s.rest_s = 0.0
     s.motion_m2 = 0.0
@@ -1019,22 +1125,42 @@ def _swap_lowpass(a, b):
 
 
 @jit
-def filter_step(st, P, w, y, mag, gps_speed, speed_is_ground, mref, dt, prm, work):
+def filter_step(st, P, w, y, mag, gps_speed, speed_is_ground, course, mref, dt, prm, work):
     """Advance the filter by one sample; returns the sample's flags.
 
     st, P, work from `new_state()`, prm from `FilterParams.record()`. w gyro (rad/s), y specific
     force in g (eq. 8), mag (uT, NaN if none), gps_speed (m/s at a fix at this sample, else NaN:
     the speed along body X), speed_is_ground (1.0 if that speed is the GPS's over the ground, 0.0 if
-    an airspeed: only a ground speed gives the velocity difference),
+    an airspeed: only a ground speed gives the velocity difference), course = (GPS course over
+    ground clockwise from true north, rad; ground speed m/s) at a fix at this sample, else NaN,
     mref = (field norm uT, dip rad, declination rad; NaN norm/dip = learn them), dt since the
     previous sample.
     """
-    return _step(st[0], P, w, y, mag, gps_speed, speed_is_ground, mref, dt, prm[0], work[0])
+    return _step(st[0], P, w, y, mag, gps_speed, speed_is_ground, course[0], course[1], mref, dt, prm[0], work[0])
 
 
 @jit
 def forward(
-    t, gyro, y, mag, gps_speed, ground, mref, prm, xs, ps, psi_filt, phs, psi_pred, ph_pred, flags, st, P, work
+    t,
+    gyro,
+    y,
+    mag,
+    gps_speed,
+    ground,
+    course,
+    mref,
+    prm,
+    xs,
+    ps,
+    psi_filt,
+    phs,
+    psi_pred,
+    ph_pred,
+    ph_mount,
+    flags,
+    st,
+    P,
+    work,
 ):
     """Batch forward pass: filter_step over every sample, storing what the smoother reads.
 
@@ -1042,7 +1168,11 @@ def forward(
     every stage mirrors what it writes; `unpack_upper`), the filtered heading psi_filt and its
     variance phs, the heading prior after the time update (psi_pred, ph_pred) and the flags: 32
     numbers, where the full P, north and the quasi-inertial frame were 53 (the smoother read
-    north only for the heading, and the frame is pass 1's).
+    north only for the heading, and the frame is pass 1's). The heading variances are those
+    given the mount yaw (`_course_update`); ph_mount is the rest, the share of the heading's
+    variance the mount yaw's error explains: one error common to all samples (the mount does not
+    move), which the smoother cannot average away, so it smooths the rest and ph_mount is added
+    back to its variance (fusion.estimation). Without a course ph_mount is 0.
     st, P, work: a fresh `new_state()` (compiled code allocates nothing), or what an earlier call
     left (fusion.windowed goes on over a file's next chunk: the first dt is from its t_last_s).
     """
@@ -1053,7 +1183,8 @@ def forward(
     nsamp = t.shape[0]
     for k in range(nsamp):
         dt = t[k] - t[k - 1] if k > 0 else t[0] - s.t_last_s  # a fresh state ignores its first dt
-        f = _step(s, P, gyro[k], y[k], mag[k], gps_speed[k], ground[k], mref[k], dt, p, wk)
+        common_before = _heading_mount_share(s)
+        f = _step(s, P, gyro[k], y[k], mag[k], gps_speed[k], ground[k], course[k, 0], course[k, 1], mref[k], dt, p, wk)
         flags[k] = f
         for i in range(6):
             xs[k, i] = x[i]
@@ -1062,12 +1193,22 @@ def forward(
             for j in range(i, 6):
                 ps[k, m] = P[i, j]
                 m += 1
+        common = _heading_mount_share(s)
         psi_filt[k] = paper_heading(x[0:3], s.n)
-        phs[k] = s.heading_var
+        phs[k] = s.heading_var - common
         psi_pred[k] = paper_heading(s.r_pred, s.n_pred)
-        ph_pred[k] = s.heading_var_pred
+        ph_pred[k] = s.heading_var_pred - common_before
+        ph_mount[k] = common
     if nsamp > 0:
         s.t_last_s = t[nsamp - 1]
+
+
+@jit(inline=True)
+def _heading_mount_share(s):
+    """The share of the heading's variance its covariance with the mount yaw explains (rad^2)."""
+    if s.heading_mount_cov != 0.0 and s.mount_yaw_var > 0.0:
+        return s.heading_mount_cov * s.heading_mount_cov / s.mount_yaw_var
+    return 0.0
 
 
 @jit(inline=True)
@@ -1082,7 +1223,7 @@ def unpack_upper(packed, out):
 
 
 @jit
-def forward_frame(t, gyro, y, mag, gps_speed, ground, mref, prm, flags, qgs, st, P, work):
+def forward_frame(t, gyro, y, mag, gps_speed, ground, course, mref, prm, flags, qgs, st, P, work):
     """Forward pass storing only the flags and the quasi-inertial frame: the batch's first pass,
     which needs nothing else (the states and covariances are the second pass's).
 
@@ -1093,7 +1234,9 @@ def forward_frame(t, gyro, y, mag, gps_speed, ground, mref, prm, flags, qgs, st,
     wk = work[0]
     for k in range(t.shape[0]):
         dt = t[k] - t[k - 1] if k > 0 else t[0] - s.t_last_s  # a fresh state ignores its first dt
-        flags[k] = _step(s, P, gyro[k], y[k], mag[k], gps_speed[k], ground[k], mref[k], dt, p, wk)
+        flags[k] = _step(
+            s, P, gyro[k], y[k], mag[k], gps_speed[k], ground[k], course[k, 0], course[k, 1], mref[k], dt, p, wk
+        )
         for i in range(4):
             qgs[k, i] = s.q_inertial[i]
     if t.shape[0] > 0:
@@ -1114,17 +1257,20 @@ def forward_arrays(n: int):
         phs=np.zeros(n),
         psi_pred=np.zeros(n),
         ph_pred=np.zeros(n),
+        ph_mount=np.zeros(n),
         flags=np.zeros(n, dtype=np.int64),
         qgs=np.zeros((n, 4)),
     )
 
 
 # forward's stored arrays after prm, as forward_arrays names them
-FORWARD_STORED = ("xs", "ps", "psi_filt", "phs", "psi_pred", "ph_pred", "flags")
+FORWARD_STORED = ("xs", "ps", "psi_filt", "phs", "psi_pred", "ph_pred", "ph_mount", "flags")
 
 
 @jit
-def forward_compact(t, gyro, y, mag, gps_speed, ground, mref, prm, rs, bs, psis, prr, phs, flags, st, P, work, t_prev):
+def forward_compact(
+    t, gyro, y, mag, gps_speed, ground, course, mref, prm, rs, bs, psis, prr, phs, flags, st, P, work, t_prev
+):
     """Forward pass storing only the outputs (r, drift, heading, 6 unique P_rr terms): the live numbers.
 
     st, P, work as for `forward`, or the state a previous call left (a file fused in chunks);
@@ -1141,7 +1287,9 @@ def forward_compact(t, gyro, y, mag, gps_speed, ground, mref, prm, rs, bs, psis,
             dt = t[0] - t_prev
         else:
             dt = 0.0
-        flags[k] = _step(s, P, gyro[k], y[k], mag[k], gps_speed[k], ground[k], mref[k], dt, p, wk)
+        flags[k] = _step(
+            s, P, gyro[k], y[k], mag[k], gps_speed[k], ground[k], course[k, 0], course[k, 1], mref[k], dt, p, wk
+        )
         for i in range(3):
             rs[k, i] = x[i]
             bs[k, i] = x[3 + i]

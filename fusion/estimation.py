@@ -199,6 +199,7 @@ def forward_estimate(
     mag: np.ndarray,
     gps: np.ndarray,
     ground: np.ndarray,
+    course: np.ndarray,
     mref: np.ndarray,
     prm: np.recarray,
     state: tuple,
@@ -207,11 +208,14 @@ def forward_estimate(
     """The forward filter alone over contiguous arrays (y in g, mref (N,3)), from `state`
     (`new_state()`, or what the previous chunk of the same file left, with its last time
     `t_prev`; NaN for a first chunk); `ground` per sample: 1 where a fix's speed is over the
-    ground (0: an airspeed, flying). The state is advanced in place."""
+    ground (0: an airspeed, flying); `course` (N,2): the GPS course (rad) and ground speed at the
+    fixes (NaN between, `fusion.heading.course_rows`). The state is advanced in place."""
     n = t.shape[0]
     rs, bs, psi, prr6, ph = np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty((n, 6)), np.empty(n)
     flags = np.zeros(n, dtype=np.int64)
-    forward_compact(t, gyro, y_g, mag, gps, ground, mref, prm, rs, bs, psi, prr6, ph, flags, *state, float(t_prev))
+    forward_compact(
+        t, gyro, y_g, mag, gps, ground, course, mref, prm, rs, bs, psi, prr6, ph, flags, *state, float(t_prev)
+    )
     p_rr = np.empty((n, 3, 3))
     p_rr[:, 0, 0], p_rr[:, 1, 1], p_rr[:, 2, 2] = prr6[:, 0], prr6[:, 1], prr6[:, 2]
     p_rr[:, 0, 1] = p_rr[:, 1, 0] = prr6[:, 3]
@@ -261,6 +265,7 @@ def estimate(
     params: FilterParams | None = None,
     smooth_pass: bool = True,
     speed_is_ground: np.ndarray | None = None,
+    course: np.ndarray | None = None,
 ) -> AttitudeEstimate:
     """Run the filter over whole arrays: forward only, or forward plus RTS smoother.
 
@@ -268,21 +273,25 @@ def estimate(
     gps_speed_mps: the speed along body X at each fix (NaN between); speed_is_ground (bool per sample,
     default all True): that speed is the GPS's over the ground, not an airspeed (only a ground
     speed gives the filter's velocity-difference measurement, fusion.attitude._velocity_difference).
+    course: (N,2) of the GPS course over ground (clockwise from true north, rad) and ground speed
+    (m/s) at the fixes, NaN between (`fusion.heading.course_rows`; None: no course).
     """
     if smooth_pass and np.shape(t_s)[0] > 1:
-        parts = BatchParts(t_s, gyro_rps, acc_mps2, mag_ut, gps_speed_mps, mag_reference, params, speed_is_ground)
+        parts = BatchParts(
+            t_s, gyro_rps, acc_mps2, mag_ut, gps_speed_mps, mag_reference, params, speed_is_ground, course
+        )
         for _ in parts:
             pass
         return parts.result
-    t, gyro, y, mag, gps, ground, mref = _filter_inputs(
-        t_s, gyro_rps, acc_mps2, mag_ut, gps_speed_mps, mag_reference, speed_is_ground
+    t, gyro, y, mag, gps, ground, crs, mref = _filter_inputs(
+        t_s, gyro_rps, acc_mps2, mag_ut, gps_speed_mps, mag_reference, speed_is_ground, course
     )
     return forward_estimate(
-        t, gyro, y, mag, gps, ground, mref, (params or FilterParams()).record(), new_state(), np.nan
+        t, gyro, y, mag, gps, ground, crs, mref, (params or FilterParams()).record(), new_state(), np.nan
     )
 
 
-def _filter_inputs(t_s, gyro_rps, acc_mps2, mag_ut, gps_speed_mps, mag_reference, speed_is_ground):
+def _filter_inputs(t_s, gyro_rps, acc_mps2, mag_ut, gps_speed_mps, mag_reference, speed_is_ground, course=None):
     """The compiled filter's arrays: contiguous float64, y in g, the absent sensors as NaN."""
     t = np.ascontiguousarray(t_s, dtype=np.float64)
     n = t.shape[0]
@@ -291,7 +300,14 @@ def _filter_inputs(t_s, gyro_rps, acc_mps2, mag_ut, gps_speed_mps, mag_reference
     mag = np.full((n, 3), np.nan) if mag_ut is None else np.ascontiguousarray(mag_ut, dtype=np.float64).reshape(n, 3)
     gps = np.full(n, np.nan) if gps_speed_mps is None else np.ascontiguousarray(gps_speed_mps, dtype=np.float64)
     ground = np.ones(n) if speed_is_ground is None else np.asarray(speed_is_ground, dtype=np.float64).reshape(n)
-    return t, gyro, y, mag, gps, ground, magnetic_reference_rows(mag_reference, n)
+    return t, gyro, y, mag, gps, ground, course_input(course, n), magnetic_reference_rows(mag_reference, n)
+
+
+def course_input(course: np.ndarray | None, n: int) -> np.ndarray:
+    """The filter's (N,2) course rows (rad, m/s; NaN: none), a new C-contiguous float64 array."""
+    if course is None:
+        return np.full((n, 2), np.nan)
+    return np.array(np.asarray(course, dtype=np.float64).reshape(n, 2), dtype=np.float64, order="C")
 
 
 class BatchParts:
@@ -311,15 +327,16 @@ class BatchParts:
         mag_reference=None,
         params=None,
         speed_is_ground=None,
+        course=None,
     ):
-        self._args = (t_s, gyro_rps, acc_mps2, mag_ut, gps_speed_mps, mag_reference, speed_is_ground)
+        self._args = (t_s, gyro_rps, acc_mps2, mag_ut, gps_speed_mps, mag_reference, speed_is_ground, course)
         self._params = params or FilterParams()
         self.result: AttitudeEstimate | None = None
 
     def __iter__(self):
-        t_s, gyro_rps, acc_mps2, mag_ut, gps_speed_mps, mag_reference, speed_is_ground = self._args
+        gps_speed_mps = self._args[4]
         params = self._params
-        t, gyro, y, mag, gps, ground, mref = _filter_inputs(*self._args)
+        t, gyro, y, mag, gps, ground, crs, mref = _filter_inputs(*self._args)
         prm = params.record()
         yield "inputs"
         out = forward_arrays(t.shape[0])
@@ -327,7 +344,7 @@ class BatchParts:
         # pass 1: the forward filter, for its quasi-inertial frame; pass 2 with the specific force
         # averaged there by a zero-phase (forward-backward) low-pass instead of the causal one
         forward_frame(
-            t, gyro, y, mag, gps, ground, mref, prm, out["flags"], out["qgs"], out["st"], out["P"], out["work"]
+            t, gyro, y, mag, gps, ground, crs, mref, prm, out["flags"], out["qgs"], out["st"], out["P"], out["work"]
         )
         yield "pass 1"
         p = prm[0]
@@ -349,7 +366,7 @@ class BatchParts:
         # who moves the sensor, from these arrays if the caller did not say (fuse() decides with the GPS)
         _pass2_motion(prm2, resolved(params, t, gyro, y, gps_speed_mps))
         yield "motion model"
-        forward(t, gyro, y2, mag, gps, ground, mref, prm2, *(out[k] for k in FORWARD_STORED), *new_state())
+        forward(t, gyro, y2, mag, gps, ground, crs, mref, prm2, *(out[k] for k in FORWARD_STORED), *new_state())
         yield "pass 2"
         self.result = yield from _smoothed_parts(t, gyro, prm2, out)
 
@@ -396,6 +413,7 @@ def _smoothed_parts(t: np.ndarray, gyro: np.ndarray, prm: np.recarray, out: dict
         p_rr,
     )
     yield "RTS smoother"
+    ph += out["ph_mount"]  # the mount yaw's share, common to all samples: not smoothed away (attitude.forward)
     return AttitudeEstimate(
         r=r, gyro_drift_rps=drift, psi_rad=psi, p_rr=p_rr, heading_var_rad2=ph, flags=out["flags"], smoothed=True
     )
@@ -446,6 +464,7 @@ class FixedLagSmoother:
         gps_speed_mps: np.ndarray | None,
         mag_reference: np.ndarray | None,
         speed_is_ground: np.ndarray | None,
+        course: np.ndarray | None = None,
         *,
         n_own: int,
     ) -> AttitudeEstimate:
@@ -457,13 +476,14 @@ class FixedLagSmoother:
         mag = np.full((n, 3), np.nan) if mag_ut is None else np.ascontiguousarray(mag_ut, dtype=np.float64)
         gps = np.full(n, np.nan) if gps_speed_mps is None else np.ascontiguousarray(gps_speed_mps, dtype=np.float64)
         ground = np.ones(n) if speed_is_ground is None else np.ascontiguousarray(speed_is_ground, dtype=np.float64)
+        crs = course_input(course, n)
         mref = magnetic_reference_rows(mag_reference, n)
         if not self._motion_chosen:
             # a file's motion model is chosen once, on its first window (fusion.windowed decides it
             # there with the GPS speeds and passes it in params), and kept: pass 2 runs on through the file
             _pass2_motion(self._prm2, resolved(self._params, t, gyro, y, gps_speed_mps))
             self._motion_chosen = True
-        inputs = (t, gyro, y, mag, gps, ground, mref)
+        inputs = (t, gyro, y, mag, gps, ground, crs, mref)
         b = n_own
         own = [np.ascontiguousarray(x[:b]) for x in inputs]
         lag = [np.ascontiguousarray(x[b:]) for x in inputs]

@@ -6,12 +6,15 @@ gives a measured north: its part orthogonal to r (tilt compensation), turned abo
 declination from magnetic to true north. The field's norm and dip against a reference
 (the World Magnetic Model through fusion.geomag, or the field learnt from undisturbed
 samples) detect disturbances; the filter then rides on the gyros and its heading variance
-grows until the field is trustworthy again.
+grows until the field is trustworthy again, or the GPS course over ground carries it
+(fusion.attitude._course_update; `course_rows` gives the filter that input).
 """
 
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 from fusion.ekf_model import SERIES_TH2_MAX, sinc_series, unit_factor, versine_series
 from fusion.jit import jit
@@ -100,3 +103,30 @@ def heading_innovation(n_pred, n_meas, r):
     s = c0 * r[0] + c1 * r[1] + c2 * r[2]
     c = n_pred[0] * n_meas[0] + n_pred[1] * n_meas[1] + n_pred[2] * n_meas[2]
     return math.atan2(s, c)
+
+
+def course_rows(
+    course_deg: np.ndarray | None,
+    speed_mps: np.ndarray | None,
+    lat_deg: np.ndarray | None,
+    lon_deg: np.ndarray | None,
+    n: int,
+) -> np.ndarray | None:
+    """The filter's course input (N,2): the course over ground (clockwise from true north, rad) and
+    the ground speed (m/s) at each fix, NaN elsewhere; None without any.
+
+    A fix is a row with a position: without one a receiver's course is not valid (NMEA status V),
+    whatever number stands in its field. The filter checks the speed and that it is on the ground.
+    """
+    if course_deg is None or speed_mps is None or lat_deg is None or lon_deg is None:
+        return None
+    c = np.asarray(course_deg, dtype=np.float64).reshape(n)
+    v = np.asarray(speed_mps, dtype=np.float64).reshape(n)
+    fix = np.isfinite(np.asarray(lat_deg, dtype=np.float64)) & np.isfinite(np.asarray(lon_deg, dtype=np.float64))
+    ok = fix & np.isfinite(c) & np.isfinite(v)
+    if not ok.any():
+        return None
+    out = np.full((n, 2), np.nan)
+    out[ok, 0] = np.deg2rad(c[ok])
+    out[ok, 1] = v[ok]
+    return out

@@ -45,7 +45,7 @@ from fusion.airdata import (
     CausalAltitude,
     pressure_altitude_m,
 )
-from fusion.attitude import F_REST, G0, FilterParams, _step, new_state, paper_heading
+from fusion.attitude import F_COURSE_USED, F_REST, G0, FilterParams, _step, new_state, paper_heading
 from fusion.columns import FUSED_COLUMNS
 from fusion.jit import NUMBA_ENABLED, jit
 from fusion.pipeline import HEADING_UNKNOWN_STD_DEG
@@ -78,7 +78,7 @@ S_REST_N = 6  # rest readings held (at most REST_SAMPLES)
 S_REST_HEAD = 7  # where the next rest reading goes in the ring
 S_REF = 8  # the altitude reference: REF_NONE, REF_STANDARD or REF_SET (GPS, or the previous run's)
 S_P_REF = 9  # its sea-level pressure, Pa
-S_MAG_SEEN = 10  # 1 once a full magnetometer reading came
+S_MAG_SEEN = 10  # 1 once a heading source came: a full magnetometer reading, or a course used
 S_TAIL_N = 11  # samples in the carried tail
 S_HAS_FIX = 12  # 1 once the track has a fix; the last fix's fields follow
 S_FIX_T, S_FIX_E, S_FIX_N, S_FIX_U, S_FIX_VE, S_FIX_VN = 13, 14, 15, 16, 17, 18
@@ -164,6 +164,8 @@ def fuse_piece(
     gps0,
     ground0,
     fix0,
+    course0,
+    course_mps0,
     gyro,
     acc,
     mag,
@@ -186,7 +188,8 @@ def fuse_piece(
     """Samples a..b-1 of a batch (converted: fusion.live_kernel) into out[:, a:b] (FUSED_COLUMNS' rows but utc_ms).
 
     gps0, ground0: the filter's speed along X and its kind at sample a (NaN, 1.0 when a is no
-    fix); fix0: sample a is a fix (its Python part done: the state's reference, track, last fix
+    fix); course0, course_mps0: the course over ground (rad) and ground speed of a fix at sample
+    a (NaN otherwise); fix0: sample a is a fix (its Python part done: the state's reference, track, last fix
     speed are set). state: the STATE_SLOTS array; tail (3, capacity): t, barometric altitude and
     the previous sample's airspeed of the last TAIL_S (capacity >= held + b - a); ring: the rest
     readings; scratch: REST_SAMPLES floats; y_g (1, 3): the specific force in g;
@@ -212,12 +215,16 @@ def fuse_piece(
             yk[i] = acc[k, i] / G0
         gps = gps0 if k == a else math.nan
         ground = ground0 if k == a else 1.0
-        flags = _step(s, P, gyro[k], yk, mag[k], gps, ground, m_ref, dt, p, wk)
+        crs, crs_mps = (course0, course_mps0) if k == a else (math.nan, math.nan)
+        flags = _step(s, P, gyro[k], yk, mag[k], gps, ground, crs, crs_mps, m_ref, dt, p, wk)
 
         # attitude columns (fusion.pipeline.attitude_columns, fusion.euler)
         r0, r1, r2 = x[0], x[1], x[2]
         seen = state[S_MAG_SEEN] != 0.0
-        if not seen and math.isfinite(mag[k, 0]) and math.isfinite(mag[k, 1]) and math.isfinite(mag[k, 2]):
+        if not seen and (
+            (flags & F_COURSE_USED) != 0
+            or (math.isfinite(mag[k, 0]) and math.isfinite(mag[k, 1]) and math.isfinite(mag[k, 2]))
+        ):
             seen = True
             state[S_MAG_SEEN] = 1.0
         heading_std = math.sqrt(_max0(s.heading_var)) * _RAD_TO_DEG
@@ -342,6 +349,7 @@ class LiveChunk:
         self.state = np.zeros(STATE_SLOTS)
         self.state[[S_T_PREV, S_AIR_LAST, S_LAST_FIX_SPEED]] = math.nan
         self._mref = np.array([[math.nan, math.nan, 0.0]])
+        self._course = (math.nan, math.nan)  # the course and ground speed of the piece's first sample
         self._y = np.zeros((1, 3))
         self._tail = np.empty((3, 512))
         self._ring = np.zeros(REST_SAMPLES)
@@ -394,11 +402,14 @@ class LiveChunk:
                 continue
             gps0, ground0 = self._speed_at(t, a, b, si, float(gps["speed_mps"][row[a]]))
             fix0 = _is_fix(gps, row[a])
+            if fix0:  # the course over ground is the fix's (fusion.heading.course_rows' rule)
+                self._course = math.radians(float(gps["course_deg"][row[a]])), float(gps["speed_mps"][row[a]])
             if fix0:
                 if self._declination_rad is not None:
                     self._mref[0, 2] = self._declination_rad
                 self._at_fix(t, a, si, gps, row[a])
             self._fuse(t, a, b, gps0, ground0, fix0, si, out)
+            self._course = (math.nan, math.nan)
         return out
 
     def _fuse(self, t, a, b, gps0, ground0, fix0, si, out):
@@ -409,6 +420,7 @@ class LiveChunk:
             gps0,
             ground0,
             fix0,
+            *self._course,
             si["gyro_rps"],
             si["acc_mps2"],
             si["mag_ut"],

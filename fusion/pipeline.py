@@ -17,12 +17,13 @@ import numpy as np
 
 from fusion import airdata, geomag
 from fusion.acceleration import flying_at, gps_speed_profile, speed_along_x, vehicle_acceleration
-from fusion.attitude import STILL_SPEED_MPS, FilterParams
+from fusion.attitude import F_COURSE_USED, STILL_SPEED_MPS, FilterParams
 from fusion.calibration import Calibration
 from fusion.columns import FUSED_COLUMNS
 from fusion.conversion import samples_from_segment
 from fusion.estimation import AttitudeEstimate, estimate
 from fusion.euler import people_angles_deg, tilt_std_deg
+from fusion.heading import course_rows
 from fusion.motion_model import resolved
 from fusion.samples import Samples
 from fusion.stillness import gyro_noise_density_at_rest
@@ -89,14 +90,16 @@ def magnetic_reference(samples: Samples, declination_deg: float | None = None) -
 
 def attitude_columns(est: AttitudeEstimate, has_mag: bool, hide_unknown_heading: bool = True) -> dict[str, np.ndarray]:
     """The people's angles and their spreads; hide_unknown_heading=False keeps a heading whose
-    spread is still over HEADING_UNKNOWN_STD_DEG (the live page has always shown it)."""
+    spread is still over HEADING_UNKNOWN_STD_DEG (the live page has always shown it). Without a
+    magnetometer there is a heading only from the first GPS course on (F_COURSE_USED)."""
     roll, pitch, heading = people_angles_deg(est.r, est.psi_rad)
     roll_std, pitch_std = tilt_std_deg(est.r, est.p_rr)
     heading_std = np.rad2deg(np.sqrt(np.maximum(est.heading_var_rad2, 0.0)))
     if not has_mag:
-        heading = np.full_like(heading, np.nan)
-        heading_std = np.full_like(heading, np.nan)
-    elif hide_unknown_heading:
+        set_by_course = np.logical_or.accumulate((est.flags & F_COURSE_USED) != 0)
+        heading = np.where(set_by_course, heading, np.nan)
+        heading_std = np.where(set_by_course, heading_std, np.nan)
+    if hide_unknown_heading:
         unknown = ~(heading_std <= HEADING_UNKNOWN_STD_DEG)  # the field never trusted yet: no heading
         heading = np.where(unknown, np.nan, heading)
     return {
@@ -214,8 +217,9 @@ def fuse(
     else:
         acc_in, gps_in = acc, gps_speed
     ground = ~flying_at(out["t_s"], air)
+    course = course_rows(samples.gps_course_deg, samples.gps_speed_mps, samples.lat_deg, samples.lon_deg, n)
     est = (attitude or estimate)(
-        out["t_s"], gyro, acc_in, samples.mag_ut if has_mag else None, gps_in, mref, params, smooth, ground
+        out["t_s"], gyro, acc_in, samples.mag_ut if has_mag else None, gps_in, mref, params, smooth, ground, course
     )
     out.update(attitude_columns(est, has_mag))
     report(0.6, "sensors")

@@ -33,6 +33,7 @@ import math
 import numpy as np
 
 from fusion.attitude import (
+    F_COURSE_USED,
     F_MAG_USED,
     F_REST,
     G0,
@@ -67,7 +68,8 @@ class StreamingFusion:
         self._st, self._P, self._work = new_state()
         self._mref = np.array([field_norm_ut, math.radians(field_dip_deg), math.radians(declination_deg)])
         self._t_prev: float | None = None
-        self._has_mag = False
+        self._has_mag = False  # or a course has set the heading: there is one to show
+        self._course = np.full(2, np.nan)
         self.samples = 0
 
     @classmethod
@@ -80,10 +82,19 @@ class StreamingFusion:
         self._mref[2] = math.radians(declination_deg)
 
     def update(
-        self, t_s: float, gyro_rps, acc_mps2, mag_ut=None, gps_speed_mps: float = math.nan, speed_is_ground: bool = True
+        self,
+        t_s: float,
+        gyro_rps,
+        acc_mps2,
+        mag_ut=None,
+        gps_speed_mps: float = math.nan,
+        speed_is_ground: bool = True,
+        course_deg: float = math.nan,
+        ground_speed_mps: float = math.nan,
     ) -> dict:
         """One sample; gps_speed_mps is the speed along X at a fix (NaN between), speed_is_ground
-        False when that speed is an airspeed (estimate()'s argument of the same name)."""
+        False when that speed is an airspeed (estimate()'s argument of the same name); course_deg
+        and ground_speed_mps: the fix's course over ground and speed (NaN between fixes)."""
         t = float(t_s)
         if self._t_prev is not None and not t > self._t_prev:
             raise ValueError(f"sample time {t} is not after the previous one ({self._t_prev})")
@@ -95,7 +106,13 @@ class StreamingFusion:
             self._has_mag = True
         gps = float(gps_speed_mps) if gps_speed_mps is not None else math.nan
         ground = 1.0 if speed_is_ground else 0.0
-        flags = filter_step(self._st, self._P, w, y, m, gps, ground, self._mref, dt, self._prm, self._work)
+        self._course[0] = math.radians(course_deg) if course_deg is not None else math.nan
+        self._course[1] = ground_speed_mps if ground_speed_mps is not None else math.nan
+        flags = filter_step(
+            self._st, self._P, w, y, m, gps, ground, self._course, self._mref, dt, self._prm, self._work
+        )
+        if flags & F_COURSE_USED:
+            self._has_mag = True
         self._t_prev = t
         self.samples += 1
         return self._result(t, flags)

@@ -157,7 +157,7 @@ class _Windows:
         a, b = (0 if self.before is None else len(self.before)), len(chunk)
         c = int(np.searchsorted(window.t_s, t_end + self.lag_s, side="right"))  # the smoother's last row + 1
 
-        def attitude(t_s, gyro, acc, mag, gps, mref, params, smooth, ground) -> AttitudeEstimate:
+        def attitude(t_s, gyro, acc, mag, gps, mref, params, smooth, ground, course=None) -> AttitudeEstimate:
             """The fixed-lag smoother over the chunk and its lag (the other rows NaN)."""
 
             def rows(x):
@@ -165,7 +165,7 @@ class _Windows:
 
             ref = rows(mref) if mref is not None and np.ndim(mref) > 1 else mref
             est = self.smoother.window(
-                rows(t_s), rows(gyro), rows(acc), rows(mag), rows(gps), ref, rows(ground), n_own=b
+                rows(t_s), rows(gyro), rows(acc), rows(mag), rows(gps), ref, rows(ground), rows(course), n_own=b
             )
             return _pad(est, a, len(t_s) - c)
 

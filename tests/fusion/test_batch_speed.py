@@ -74,14 +74,14 @@ def test_compiled_centred_average_is_cut_at_breaks():
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
 
 
-def _stepped(t, gyro, y, mag, gps, ground, mref, prm):
+def _stepped(t, gyro, y, mag, gps, ground, course, mref, prm):
     """The filter sample by sample (filter_step): its frame, flags and P after every sample."""
     n = t.shape[0]
     st, P, work = new_state()
     qgs, flags, ps = np.zeros((n, 4)), np.zeros(n, dtype=np.int64), np.zeros((n, 6, 6))
     for k in range(n):
         dt = t[k] - t[k - 1] if k > 0 else 0.0
-        flags[k] = filter_step(st, P, gyro[k], y[k], mag[k], gps[k], ground[k], mref[k], dt, prm, work)
+        flags[k] = filter_step(st, P, gyro[k], y[k], mag[k], gps[k], ground[k], course[k], mref[k], dt, prm, work)
         qgs[k] = st.q_inertial[0]
         ps[k] = P
     return qgs, flags, ps
@@ -98,7 +98,9 @@ def _moving_board(n=3000, rate=100.0):
     fix = np.arange(0, n, int(rate))
     gps[fix] = np.where((fix > 1500) & (fix < 2200), 0.0, 8.0)
     gyro[1500:2200] *= 0.001  # standing
-    return t, gyro, y, mag, gps, np.ones(n), np.tile([np.nan, np.nan, 0.0], (n, 1))
+    course = np.full((n, 2), np.nan)
+    course[fix] = np.column_stack([np.full(fix.size, 0.7), gps[fix]])  # a course where moving: its update runs
+    return t, gyro, y, mag, gps, np.ones(n), course, np.tile([np.nan, np.nan, 0.0], (n, 1))
 
 
 def test_first_pass_frame_and_flags_equal_the_filter_step_by_step():
