@@ -1166,7 +1166,7 @@ def forward(
 
     Per sample: the state xs (6), P's upper triangle row by row in ps (21: P is exactly symmetric,
     every stage mirrors what it writes; `unpack_upper`), the filtered heading psi_filt and its
-    variance phs, the heading prior after the time update (psi_pred, ph_pred) and the flags: 32
+    variance phs, the heading prior after the time update (psi_pred, ph_pred), ph_mount and the flags: 33
     numbers, where the full P, north and the quasi-inertial frame were 53 (the smoother read
     north only for the heading, and the frame is pass 1's). The heading variances are those
     given the mount yaw (`_course_update`); ph_mount is the rest, the share of the heading's
