@@ -51,6 +51,7 @@ def main() -> None:
         mag,
         np.full(n, np.nan),
         np.ones(n),
+        np.full((n, 2), np.nan),
         np.tile([np.nan, np.nan, 0.0], (n, 1)),
         prm,
         *(out[k] for k in FORWARD_STORED),

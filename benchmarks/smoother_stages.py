@@ -129,7 +129,7 @@ t, w, acc, mag, _ = fusion_speed.recording(n, rate)
 y = np.ascontiguousarray(acc / G0)
 out = forward_arrays(n)
 prm = FilterParams().record()
-forward(t, w, y, mag, np.full(n, np.nan), np.ones(n), np.tile([np.nan, np.nan, 0.0], (n, 1)), prm,
+forward(t, w, y, mag, np.full(n, np.nan), np.ones(n), np.full((n, 2), np.nan), np.tile([np.nan, np.nan, 0.0], (n, 1)), prm,
         *(out[k] for k in FORWARD_STORED), *new_state())
 gyro = held_gyro(w)
 recs = {v: FilterParams(prof_skip=float(v)).record() for v in variants}

@@ -17,12 +17,13 @@ import numpy as np
 
 from fusion import airdata, geomag
 from fusion.acceleration import flying_at, gps_speed_profile, speed_along_x, vehicle_acceleration
-from fusion.attitude import STILL_SPEED_MPS, FilterParams, forward_compact, new_state
+from fusion.attitude import F_COURSE_USED, STILL_SPEED_MPS, FilterParams, forward_compact, new_state
 from fusion.calibration import Calibration
 from fusion.columns import FUSED_COLUMNS
 from fusion.conversion import samples_from_segment
 from fusion.estimation import AttitudeEstimate, _estimate, _filter_inputs, estimate, forward_estimate
 from fusion.euler import people_angles_deg, tilt_std_deg
+from fusion.heading import course_rows
 from fusion.motion_model import resolved
 from fusion.samples import Samples
 from fusion.stillness import RestNoise, gyro_noise_density_at_rest
@@ -89,14 +90,16 @@ def magnetic_reference(samples: Samples, declination_deg: float | None = None) -
 
 def attitude_columns(est: AttitudeEstimate, has_mag: bool, hide_unknown_heading: bool = True) -> dict[str, np.ndarray]:
     """The people's angles and their spreads; hide_unknown_heading=False keeps a heading whose
-    spread is still over HEADING_UNKNOWN_STD_DEG (the live page has always shown it)."""
+    spread is still over HEADING_UNKNOWN_STD_DEG (the live page has always shown it). Without a
+    magnetometer there is a heading only from the first GPS course on (F_COURSE_USED)."""
     roll, pitch, heading = people_angles_deg(est.r, est.psi_rad)
     roll_std, pitch_std = tilt_std_deg(est.r, est.p_rr)
     heading_std = np.rad2deg(np.sqrt(np.maximum(est.heading_var_rad2, 0.0)))
     if not has_mag:
-        heading = np.full_like(heading, np.nan)
-        heading_std = np.full_like(heading, np.nan)
-    elif hide_unknown_heading:
+        set_by_course = np.logical_or.accumulate((est.flags & F_COURSE_USED) != 0)
+        heading = np.where(set_by_course, heading, np.nan)
+        heading_std = np.where(set_by_course, heading_std, np.nan)
+    if hide_unknown_heading:
         unknown = ~(heading_std <= HEADING_UNKNOWN_STD_DEG)  # the field never trusted yet: no heading
         heading = np.where(unknown, np.nan, heading)
     return {
@@ -180,20 +183,21 @@ def forward_estimate_learning(
     mag_reference: np.ndarray | None = None,
     params: FilterParams | None = None,
     speed_is_ground: np.ndarray | None = None,
+    course: np.ndarray | None = None,
 ) -> tuple[AttitudeEstimate, float]:
     """`estimate(smooth_pass=False)` as the live filter runs it: where params leave the gyro's noise
     to the data (gyro_noise_from_rest), its figure learnt as the samples come
     (fusion.stillness.RestNoise) and changed where the live engine changes it, so the numbers are
     fusion.stream's and fusion.chunked's. Returns the estimate and the figure at the end."""
     p = params or FilterParams()
-    t, gyro, y, mag, gps, ground, mref = _filter_inputs(
-        t_s, gyro_rps, acc_mps2, mag_ut, gps_speed_mps, mag_reference, speed_is_ground
+    t, gyro, y, mag, gps, ground, crs, mref = _filter_inputs(
+        t_s, gyro_rps, acc_mps2, mag_ut, gps_speed_mps, mag_reference, speed_is_ground, course
     )
     n = t.shape[0]
     changes = RestNoise(p.gyro_noise_density).feed(t, gyro, acc_mps2) if p.gyro_noise_from_rest else []
     if not changes:
         return forward_estimate(
-            t, gyro, y, mag, gps, ground, mref, p.record(), new_state(), np.nan
+            t, gyro, y, mag, gps, ground, crs, mref, p.record(), new_state(), np.nan
         ), p.gyro_noise_density
     # forward_estimate's run, cut where the figure changes: each piece into its rows of the outputs
     prm, (st, P, work) = p.record(), new_state()
@@ -203,7 +207,7 @@ def forward_estimate_learning(
     densities = [p.gyro_noise_density] + [d for _, d in changes]
     for a, b, density in zip(cuts[:-1], cuts[1:], densities):
         prm["gyro_noise_density"][0] = density
-        inputs = (t[a:b], gyro[a:b], y[a:b], mag[a:b], gps[a:b], ground[a:b], mref[a:b], prm)
+        inputs = (t[a:b], gyro[a:b], y[a:b], mag[a:b], gps[a:b], ground[a:b], crs[a:b], mref[a:b], prm)
         outputs = (rs[a:b], bs[a:b], psi[a:b], prr6[a:b], ph[a:b], flags[a:b])
         forward_compact(*inputs, *outputs, st, P, work, float(t[a - 1]) if a > 0 else np.nan)
     return compact_estimate(rs, bs, psi, prr6, ph, flags), densities[-1]
@@ -263,10 +267,11 @@ def fuse(
         acc_in, gps_in = acc, gps_speed
     ground = ~flying_at(out["t_s"], air)
     mag_in = samples.mag_ut if has_mag else None
+    course = course_rows(samples.gps_course_deg, samples.gps_speed_mps, samples.lat_deg, samples.lon_deg, n)
     if smooth or attitude is not None:
-        est = (attitude or estimate)(out["t_s"], gyro, acc_in, mag_in, gps_in, mref, params, smooth, ground)
+        est = (attitude or estimate)(out["t_s"], gyro, acc_in, mag_in, gps_in, mref, params, smooth, ground, course)
     else:  # the live filter's numbers: the gyro's noise learnt as it goes where params leave it to the data
-        est, _ = forward_estimate_learning(out["t_s"], gyro, acc_in, mag_in, gps_in, mref, params, ground)
+        est, _ = forward_estimate_learning(out["t_s"], gyro, acc_in, mag_in, gps_in, mref, params, ground, course)
     out.update(attitude_columns(est, has_mag))
     report(0.6, "sensors")
     out["gyro_x_dps"], out["gyro_y_dps"], out["gyro_z_dps"] = np.rad2deg(gyro).T.copy()

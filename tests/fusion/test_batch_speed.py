@@ -10,6 +10,7 @@ from scipy.signal import lfilter, lfilter_zi
 
 import fusion.estimation as estimation
 from fusion.attitude import (
+    F_COURSE_USED,
     F_GPS_COMP,
     F_GYRO_BAD,
     F_MAG_DISTURBED,
@@ -82,7 +83,7 @@ def test_compiled_centred_average_is_cut_at_breaks():
     np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12)
 
 
-def _stepped(t, gyro, y, mag, gps, ground, mref, prm):
+def _stepped(t, gyro, y, mag, gps, ground, course, mref, prm):
     """The filter sample by sample (filter_step): its frame, flags, P (5x5, over the tilt on the
     tangent plane and the drift) and its 6x6 embedding after every sample."""
     n = t.shape[0]
@@ -91,7 +92,7 @@ def _stepped(t, gyro, y, mag, gps, ground, mref, prm):
     ps, p6s = np.zeros((n, 5, 5)), np.zeros((n, 6, 6))
     for k in range(n):
         dt = t[k] - t[k - 1] if k > 0 else 0.0
-        flags[k] = filter_step(st, P, gyro[k], y[k], mag[k], gps[k], ground[k], mref[k], dt, prm, work)
+        flags[k] = filter_step(st, P, gyro[k], y[k], mag[k], gps[k], ground[k], course[k], mref[k], dt, prm, work)
         qgs[k] = st.q_inertial[0]
         ps[k] = P
         p6s[k] = covariance6(st, P)
@@ -109,7 +110,9 @@ def _moving_board(n=3000, rate=100.0):
     fix = np.arange(0, n, int(rate))
     gps[fix] = np.where((fix > 1500) & (fix < 2200), 0.0, 8.0)
     gyro[1500:2200] *= 0.001  # standing
-    return t, gyro, y, mag, gps, np.ones(n), np.tile([np.nan, np.nan, 0.0], (n, 1))
+    course = np.full((n, 2), np.nan)
+    course[fix] = np.column_stack([np.full(fix.size, 0.7), gps[fix]])  # a course where moving: its update runs
+    return t, gyro, y, mag, gps, np.ones(n), course, np.tile([np.nan, np.nan, 0.0], (n, 1))
 
 
 def test_first_pass_frame_and_flags_equal_the_filter_step_by_step():
@@ -175,7 +178,7 @@ def _turning_in_a_field(n=10000, rate=100.0):
     """A board turning in the earth's field (gravity and the field in body axes from the integrated
     rate), at rest and standing (GPS speed 0) for two spells, with a gyro gap, a short and a lasting
     field disturbance (the second becomes the new reference), missing field samples, GPS at 1 Hz
-    and a declination that changes halfway."""
+    with its course while moving, and a declination that changes halfway."""
     rng = np.random.default_rng(11)
     t = np.arange(n) / rate
     gyro = np.stack([0.6 * np.sin(t / 0.7), 0.4 * np.sin(t / 1.1 + 1), 0.2 * np.sin(t / 0.5)], 1)
@@ -203,16 +206,20 @@ def _turning_in_a_field(n=10000, rate=100.0):
     gps = np.full(n, np.nan)
     fix = np.arange(0, n, int(rate))
     gps[fix] = np.where(still[fix], 0.0, 8.0)
+    course = np.full((n, 2), np.nan)  # the fixes' course over ground while moving (rad, m/s)
+    moving_fix = fix[~still[fix]]
+    course[moving_fix, 0], course[moving_fix, 1] = 0.3, 8.0
     mref = np.tile([np.nan, np.nan, 0.0], (n, 1))
     mref[3500:, 2] = 0.2
-    return t, gyro, y, mag, gps, np.ones(n), mref
+    return t, gyro, y, mag, gps, np.ones(n), course, mref
 
 
 def test_first_pass_without_the_field_gives_the_same_frame_and_flags():
-    """The batch runs pass 1 with the magnetometer off (`pass1_params`): the heading filter writes
-    only north, its variance and the field's reference, so the frame, the state's tilt and drift,
-    P, and the flags read before pass 2 overwrites them (gyro bad, rest, still) are the same to
-    the bit as with the field, which is used and found disturbed here."""
+    """The batch runs pass 1 with the magnetometer and the GPS course off (`pass1_params`): the
+    heading filter writes only north, its variance, the field's reference and the mount's yaw, so
+    the frame, the state's tilt and drift, P, and the flags read before pass 2 overwrites them
+    (gyro bad, rest, still) are the same to the bit as with both, which are used (and the field
+    found disturbed) here."""
     inputs = _turning_in_a_field()
     n = inputs[0].shape[0]
     prm = FilterParams().record()
@@ -223,15 +230,18 @@ def test_first_pass_without_the_field_gives_the_same_frame_and_flags():
         runs.append((flags, qgs, state))
     (flags_mag, qgs_mag, (st_mag, p_mag, _)), (flags_off, qgs_off, (st_off, p_off, _)) = runs
     assert pass1_params(prm)["use_mag"][0] == 0.0 and prm["use_mag"][0] == 1.0
-    # the field did something with the magnetometer on, and nothing with it off
+    assert pass1_params(prm)["use_course"][0] == 0.0 and prm["use_course"][0] == 1.0
+    heading = F_MAG_USED | F_MAG_DISTURBED | F_COURSE_USED
+    # the field and the course did something with them on, and nothing with them off
     assert (flags_mag & F_MAG_USED).any() and (flags_mag & F_MAG_DISTURBED).any()
-    assert not (flags_off & (F_MAG_USED | F_MAG_DISTURBED)).any()
+    assert (flags_mag & F_COURSE_USED).any()
+    assert not (flags_off & heading).any()
     assert not np.allclose(st_mag.n, st_off.n)
     read = F_GYRO_BAD | F_REST | F_STILL
     for flag in (F_GYRO_BAD, F_REST, F_STILL, F_GPS_COMP):
         assert (flags_mag & flag).any(), flag  # every flag pass 2's inputs read occurs
     assert np.array_equal(flags_mag & read, flags_off & read)
-    assert np.array_equal(flags_mag & ~(F_MAG_USED | F_MAG_DISTURBED), flags_off)
+    assert np.array_equal(flags_mag & ~heading, flags_off)
     assert np.array_equal(qgs_mag, qgs_off)
     assert np.array_equal(st_mag.x, st_off.x) and np.array_equal(p_mag, p_off)
 
@@ -239,14 +249,15 @@ def test_first_pass_without_the_field_gives_the_same_frame_and_flags():
 def test_batch_with_the_field_off_in_pass_1_is_the_batch_with_it_on(monkeypatch):
     """estimate()'s batch (pass 1 without the field) against the same parts with pass 1 run with
     it: every output is the same to the bit, and the heading is the field's (not the gyro's alone)."""
-    t, gyro, y, mag, gps, ground, mref = _turning_in_a_field()
-    got = estimate(t, gyro, y * 9.80665, mag, gps, mref[0], speed_is_ground=ground.astype(bool))
-    steps = BatchParts(t, gyro, y * 9.80665, mag, gps, mref[0], speed_is_ground=ground.astype(bool))
+    t, gyro, y, mag, gps, ground, course, mref = _turning_in_a_field()
+    kw = dict(speed_is_ground=ground.astype(bool), course=course)
+    got = estimate(t, gyro, y * 9.80665, mag, gps, mref[0], **kw)
+    steps = BatchParts(t, gyro, y * 9.80665, mag, gps, mref[0], **kw)
     monkeypatch.setattr(estimation, "pass1_params", lambda prm: prm)  # pass 1 as before: with the field
     for _ in steps:
         pass
     ref = steps.result
-    assert (ref.flags & F_MAG_USED).any()
+    assert (ref.flags & F_MAG_USED).any() and (ref.flags & F_COURSE_USED).any()
     for name in ("r", "gyro_drift_rps", "psi_rad", "p_rr", "heading_var_rad2", "flags"):
         assert np.array_equal(getattr(got, name), getattr(ref, name), equal_nan=True), name
 

@@ -8,6 +8,7 @@ import pytest
 from fusion import jit
 from fusion.attitude import (
     F_ACC_USED,
+    F_COURSE_USED,
     F_GPS_COMP,
     F_GYRO_BAD,
     F_MAG_USED,
@@ -132,6 +133,7 @@ def test_basis_stays_orthonormal_and_perpendicular_to_r_over_a_million_fast_step
     gps = np.full(n, np.nan)
     ground = np.ones(n)
     mref = np.tile([np.nan, np.nan, 0.0], (n, 1))
+    course = np.full((n, 2), np.nan)
     prm = FilterParams().record()
     st, P, work = new_state()
     flags = np.zeros(n, dtype=np.int64)
@@ -140,7 +142,20 @@ def test_basis_stays_orthonormal_and_perpendicular_to_r_over_a_million_fast_step
     for a in range(0, n, step):
         sl = slice(a, a + step)
         forward_frame(
-            t[sl], gyro[sl], y[sl], mag[sl], gps[sl], ground[sl], mref[sl], prm, flags[sl], qgs[sl], st, P, work
+            t[sl],
+            gyro[sl],
+            y[sl],
+            mag[sl],
+            gps[sl],
+            ground[sl],
+            course[sl],
+            mref[sl],
+            prm,
+            flags[sl],
+            qgs[sl],
+            st,
+            P,
+            work,
         )
         _check_basis(st[0], 1e-12)
         assert abs(np.linalg.norm(st[0].x[0:3]) - 1.0) < 1e-12
@@ -172,7 +187,7 @@ def _moving_board(n=4000, rate=100.0):
 
 def test_covariance_stays_symmetric_positive_definite_through_every_kind_of_step():
     """Sample by sample through rest, standing, GPS fixes (with and without the velocity
-    difference), field updates and a missing and a saturated gyro: P (5x5) exactly symmetric and
+    difference), field and course updates and a missing and a saturated gyro: P (5x5) exactly symmetric and
     positive definite after every sample, the basis orthonormal and perpendicular to r."""
     t, gyro, y, mag, gps, ground, mref = _moving_board()
     seen = 0
@@ -181,9 +196,10 @@ def test_covariance_stays_symmetric_positive_definite_through_every_kind_of_step
         st, P, work = new_state()
         for k in range(t.shape[0]):
             dt = t[k] - t[k - 1] if k > 0 else 0.0
-            seen |= filter_step(st, P, gyro[k], y[k], mag[k], gps[k], ground[k], mref[k], dt, prm, work)
+            course = np.array([0.5, gps[k]] if gps[k] > 0.0 else [np.nan, np.nan])  # a fix's course, moving
+            seen |= filter_step(st, P, gyro[k], y[k], mag[k], gps[k], ground[k], course, mref[k], dt, prm, work)
             assert np.array_equal(P, P.T), k
             assert np.linalg.eigvalsh(P)[0] > 0.0, k
             _check_basis(st[0], 1e-12)
-    for flag in (F_REST, F_STILL, F_GPS_COMP, F_MAG_USED, F_GYRO_BAD, F_ACC_USED):
+    for flag in (F_REST, F_STILL, F_GPS_COMP, F_MAG_USED, F_GYRO_BAD, F_ACC_USED, F_COURSE_USED):
         assert seen & flag, flag
