@@ -85,8 +85,15 @@ def start_viser_server() -> tuple[viser.ViserServer, str]:
         raise RuntimeError(f"viser {viser.__version__} started its server without the relay key check")
     server.gui.configure_theme(show_share_button=False, show_logo=False, control_width="small")
     server.gui.main_panel.minimize()
+    # and again for each browser as it connects, as a command of its own: at load 9 a client once
+    # kept the panel open over the 3D view for a minute (the server-wide minimise replayed to it)
+    server.on_client_connect(_minimise_panel)
     server.scene.configure_default_lights(enabled=True, cast_shadow=False)
     return server, key
+
+
+def _minimise_panel(client) -> None:
+    client.gui.main_panel.minimize()
 
 
 @dataclass
