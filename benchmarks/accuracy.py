@@ -14,6 +14,7 @@ Run: .venv/bin/python benchmarks/accuracy.py [--no-slow] [--only broad|simulator
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import platform
 import subprocess
@@ -103,9 +104,11 @@ def run_broad(slow: bool) -> None:
                 "inclination_rmse_deg"
             ]
             assert abs(official - table[name][trial]) < 1e-6, (official, table[name][trial])
-        est = estimate(
-            t, gyr, acc, params=FilterParams(acc_gate_g=-1.0, rest_gyro_rps=0.0, use_mag=0.0), smooth_pass=False
-        )
+        # no accelerometer, no field and no rest (rest_gyro_rps 0 alone no longer stops the rest
+        # detector: its thresholds are widened by the sensors' noise, and its drift updates held the
+        # tilt within 4-15 deg here)
+        alone = FilterParams(acc_gate_g=-1.0, rest_gyro_rps=0.0, rest_min_s=math.inf, use_mag=0.0)
+        est = estimate(t, gyr, acc, params=alone, smooth_pass=False)
         table["gyro integration alone"][trial] = tilt_rmse(est.r, up_ref, mv)
         from vqf import VQF, offlineVQF
 
