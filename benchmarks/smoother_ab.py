@@ -5,8 +5,11 @@ compiled beside today's) and today's `fusion.smoother.smooth` run on the same pa
 synthetic recording of benchmarks/fusion_speed.py (1 h at 100 Hz), in turns A B A B; each run gets
 fresh copies of the states (copied outside the timing). Prints the best and median wall and CPU
 (time.process_time) time of each and the largest difference of every output.
-REF must store pass 2 as today's `forward` does (P's upper triangle, the filtered heading: since
-branch B10); an older smoother read the full P and north.
+REF must store pass 2 as `forward` has since branch B10 (21 numbers of P a sample, the filtered
+heading); an older smoother read the full P and north. A REF whose smoother reads the 6x6
+embedding of P (before S12's tangent smoother: no `_unpack_stored`) is given that embedding, made
+from what today's `forward` stores (tests/fusion/smoother6_reference.py's `embed_stored`), outside
+the timing.
 
 Run: .venv/bin/python benchmarks/smoother_ab.py [--before REF] [--rounds N] [--samples N]
 """
@@ -23,10 +26,12 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
+sys.path.insert(0, str(ROOT / "tests" / "fusion"))
 
 import fusion_speed  # noqa: E402
 import numpy as np  # noqa: E402
 from git_revision import module_at  # noqa: E402
+from smoother6_reference import embed_stored  # noqa: E402
 
 from fusion import smoother  # noqa: E402
 from fusion.attitude import FORWARD_STORED, G0, FilterParams, forward, forward_arrays, new_state  # noqa: E402
@@ -59,9 +64,11 @@ def main() -> None:
     gyro = held_gyro(w)
     before = module_at(args.before, "fusion/smoother.py", "smoother_before")
 
-    priors = tuple(out[k] for k in ("ps", "psi_filt", "phs", "psi_pred", "ph_pred"))  # read only
+    heading = tuple(out[k] for k in ("psi_filt", "phs", "psi_pred", "ph_pred"))  # read only
+    ps_of = {smoother: out["ps"], before: out["ps"] if hasattr(before, "_unpack_stored") else embed_stored(out["ps"])}
 
     def run(mod):
+        priors = (ps_of[mod], *heading)
         xs = out["xs"].copy()
         psi, ph = np.zeros(n), np.zeros(n)
         r, drift, p_rr = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3, 3))

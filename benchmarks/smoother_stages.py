@@ -33,62 +33,33 @@ def _behind(v: int, line: str, indent: str = "        ") -> tuple[str, str]:
 SWITCHES = [
     (
         1,
-        "unpack the filtered P, add c r r^T, copy it (`_unpack_along_r`)",
-        [
-            (
-                "        c = _unpack_along_r(ps[k], r, pf, pa)\n",
-                "        c = 1e-12\n        if p.prof_skip != 1.0:\n            c = _unpack_along_r(ps[k], r, pf, pa)\n",
-            )
-        ],
+        "unpack the filtered P and its basis, copy P (`_unpack_stored`)",
+        [_behind(1, "        _unpack_stored(ps[k], pf, pa, ef)  # of sample k\n")],
+    ),
+    (
+        2,
+        "Phi P_filtered",
+        [_behind(2, "        _phi_times(sc.a_tb, pf, tmp)  # tmp = Phi pf\n")],
     ),
     (
         3,
-        "predict (transition, Phi P Phi^T + Q)",
-        [_behind(3, "        predict(xp[0:3], npred, pa, u, dt, p, sc.rot, sc.phi_rb, sc.jr, tmp)\n")],
+        "predict_tangent (transition, Phi P Phi^T + Q, r and the basis turned)",
+        [_behind(3, "        predict_tangent(xp[0:3], ep, npred, pa, u, dt, p, sc)  # eqs. (9)-(12)\n")],
     ),
     (
         4,
-        "D = P_s,k+1 - P_pred",
-        [
-            (
-                "                d[i, j] = v\n",
-                "                if p.prof_skip != 4.0:\n                    d[i, j] = v\n",
-            )
-        ],
+        "dx and D = P_s,k+1 - P_pred in the predicted basis",
+        [_behind(4, "        _difference_in_predicted_basis(xs, k, xp, ep, enext, pnext, pa, dx, d)\n")],
     ),
     (
         5,
-        "Cholesky solve G^T = P_pred^-1 Phi P",
-        [_behind(5, "        _chol_solve6(pa, tmp, gt, sc.inv_diag)  # G^T = pa^-1 Phi pf\n")],
+        "Cholesky solve G^T = P_pred^-1 Phi P (5x5)",
+        [_behind(5, "        _chol_solve5(pa, tmp, gt, sc.inv_diag)  # G^T = pa^-1 Phi pf\n")],
     ),
-    (
-        6,
-        "state: x_s = x_f + G dx",
-        [_behind(6, "        _weighted_rows(dx[0], dx[1], dx[2], dx[3], dx[4], dx[5], gt, row)\n")],
-    ),
-    (
-        7,
-        "G D",
-        [
-            _behind(
-                7,
-                "            _weighted_rows(gt[0, i], gt[1, i], gt[2, i], gt[3, i], gt[4, i], gt[5, i], d, tmp[i])\n",
-                "            ",
-            )
-        ],
-    ),
-    (
-        8,
-        "(G D) G^T, rows",
-        [
-            _behind(
-                8,
-                "            _weighted_rows(tmp[i, 0], tmp[i, 1], tmp[i, 2], tmp[i, 3], tmp[i, 4], tmp[i, 5], gt, row)\n",
-                "            ",
-            )
-        ],
-    ),
-    (9, "project onto the sphere", [_behind(9, "        project_to_sphere(xs[k, 0:3], pk)\n")]),
+    (6, "state: x_s = x_f (+) G dx", [_behind(6, "        _weighted_rows(dx, gt, row)\n")]),
+    (7, "G D", [_behind(7, "        _gain_times(gt, d, tmp)  # tmp = G D\n")]),
+    (8, "(G D) G^T, rows", [_behind(8, "            _weighted_rows(tmp[i], gt, row)\n", "            ")]),
+    (9, "rebase onto the smoothed r (unit r, basis, P)", [_behind(9, "        rebase_tangent(sc, pk)\n")]),
     (
         10,
         "heading's scalar RTS (two wraps)",
@@ -106,10 +77,10 @@ SWITCHES = [
         [
             (
                 "        ph_out[k] = phs[k] + g * g * (ph_out[k + 1] - ph_pred[k + 1])\n"
-                "        _store_output(xs, pk, k, r_out, b_out, prr_out, psi_out)\n",
+                "        _store_output(xs, ek, pk, k, r_out, b_out, prr_out, psi_out)\n",
                 "        ph_out[k] = phs[k] + g * g * (ph_out[k + 1] - ph_pred[k + 1])\n"
                 "        if p.prof_skip != 11.0:\n"
-                "            _store_output(xs, pk, k, r_out, b_out, prr_out, psi_out)\n",
+                "            _store_output(xs, ek, pk, k, r_out, b_out, prr_out, psi_out)\n",
             )
         ],
     ),

@@ -8,8 +8,8 @@ perpendicular to r (`STATE_DTYPE.e`, e1 x e2 = r), and P is 5x5 over [dtheta (2)
 basis turns with r in the time update (the tilt block of Phi is then I2) and by the smallest
 rotation onto the new plane after an update moves r (`rebase_tangent`). This is the paper's
 6-state filter with P projected onto the plane after every update, in fewer operations: its 6x6
-P is T P T^T with T = diag(E, I3) (`embed_upper`, `covariance6`), which is what `forward` stores
-for the smoother and what the readers of P_rr (`tilt_rr`) see.
+P is T P T^T with T = diag(E, I3) (`embed_upper`, `covariance6`), which is what the readers of
+P_rr (`tilt_rr`) see. `forward` stores P's 5x5 upper triangle and the basis for the smoother.
 
 One sample (`_step`), stage by stage, each a small function numba inlines:
 1. `_gyro_reading`: a missing gyro reading holds the last one; missing or saturated, the
@@ -32,8 +32,9 @@ One sample (`_step`), stage by stage, each a small function numba inlines:
 `filter_step` is the one entry point per sample: the batch forward passes (`forward`,
 `forward_compact`, `forward_frame`) call the same compiled `_step` and the streaming form
 (fusion.stream) calls it, so both give the same numbers. The RTS smoother (fusion.smoother) works on
-the 6x6 form `forward` stores, with the 6x6 `predict`, `open_for_unknown_rotation` and
-`project_to_sphere` kept here for it; fusion.estimation runs all of it over whole arrays.
+the tangent plane too, with the filter's `predict_tangent` and `rebase_tangent`; the 6-state
+`predict`, `open_for_unknown_rotation` and `project_to_sphere` are kept as the reference the
+tests check both against. fusion.estimation runs all of it over whole arrays.
 
 The filter's memory is one record (`STATE_DTYPE`: x of eq. (7), n, the low-passes, the field
 reference, ...), the parameters another (`FilterParams.record()`), the scratch a third: numba
@@ -1322,8 +1323,10 @@ def forward(
 ):
     """Batch forward pass: filter_step over every sample, storing what the smoother reads.
 
-    Per sample: the state xs (6), the upper triangle of P's 6x6 embedding row by row in ps (21:
-    `embed_upper`, `unpack_upper`; P is exactly symmetric, every stage mirrors what it writes), the filtered heading psi_filt and its
+    Per sample: the state xs (6), in ps (21: `store_tangent`) the upper triangle of the 5x5 P row
+    by row (P is exactly symmetric, every stage mirrors what it writes) and the basis of its
+    tangent plane, e1 and e2 (as the filter has them: e2 = r x e1 only to rounding after an
+    update's rebase), the filtered heading psi_filt and its
     variance phs, the heading prior after the time update (psi_pred, ph_pred) and the flags: 32
     numbers, where the full P, north and the quasi-inertial frame were 53 (the smoother read
     north only for the heading, and the frame is pass 1's).
@@ -1341,7 +1344,7 @@ def forward(
         flags[k] = f
         for i in range(6):
             xs[k, i] = x[i]
-        embed_upper(s.e, P, ps[k])
+        store_tangent(s.e, P, ps[k])
         psi_filt[k] = paper_heading(x[0:3], s.n)
         phs[k] = s.heading_var
         psi_pred[k] = paper_heading(s.r_pred, s.n_pred)
@@ -1350,9 +1353,27 @@ def forward(
         s.t_last_s = t[nsamp - 1]
 
 
+# where the basis starts in a sample's stored covariance (`store_tangent`): after P's 15
+STORED_BASIS = 15
+
+
+@jit(inline=True)
+def store_tangent(e, P, out):
+    """out (21,): the upper triangle of the 5x5 P row by row (15), then e1 and e2 (6): what the
+    smoother needs of a filtered sample's covariance (fusion.smoother._unpack_stored reads it)."""
+    m = 0
+    for i in range(5):
+        for j in range(i, 5):
+            out[m] = P[i, j]
+            m += 1
+    for i in range(2):
+        for j in range(3):
+            out[STORED_BASIS + 3 * i + j] = e[i, j]
+
+
 @jit(inline=True)
 def unpack_upper(packed, out):
-    """out (6, 6): the symmetric matrix whose upper triangle `forward` stored row by row in packed (21,)."""
+    """out (6, 6): the symmetric matrix whose upper triangle `embed_upper` wrote row by row in packed (21,)."""
     m = 0
     for i in range(6):
         for j in range(i, 6):

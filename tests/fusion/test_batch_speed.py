@@ -17,6 +17,7 @@ from fusion.attitude import (
     F_REST,
     F_STILL,
     FORWARD_STORED,
+    STORED_BASIS,
     FilterParams,
     covariance6,
     filter_step,
@@ -24,7 +25,6 @@ from fusion.attitude import (
     forward_arrays,
     forward_frame,
     new_state,
-    unpack_upper,
 )
 from fusion.estimation import BatchParts, butterworth2_coefficients, centred_average, estimate, pass1_params
 
@@ -130,22 +130,28 @@ def test_first_pass_frame_and_flags_equal_the_filter_step_by_step():
 
 
 def test_forward_stores_the_covariance_exactly_as_its_upper_triangle():
-    """forward keeps 21 numbers a sample, the upper triangle of P's 6x6 embedding (what the
-    smoother reads): that is all of P only because every stage of the step writes P exactly
-    symmetric (a rounding left in one half would be lost). Checked on every sample, through rest,
-    standing, the field's updates and GPS fixes."""
+    """forward keeps 21 numbers a sample, the upper triangle of the 5x5 P and the basis of its
+    tangent plane (what the smoother reads): that is all of P only because every stage of the step
+    writes P exactly symmetric (a rounding left in one half would be lost). Checked on every sample,
+    through rest, standing, the field's updates and GPS fixes, against the stepped filter's P and
+    its 6x6 embedding (`covariance6`) rebuilt from what was stored."""
     inputs = _moving_board()
     n = inputs[0].shape[0]
     prm = FilterParams().record()
-    _, flags, p5s, ps_ref = _stepped(*inputs, prm)
+    _, flags, p5s, p6s = _stepped(*inputs, prm)
     assert np.array_equal(p5s, np.swapaxes(p5s, 1, 2))
     assert len(set(flags.tolist())) > 3  # several stages ran
     full = forward_arrays(n)
     forward(*inputs, prm, *(full[k] for k in FORWARD_STORED), *new_state())
-    got = np.empty((6, 6))
+    iu = np.triu_indices(5)
+    st = new_state()[0]
     for k in range(n):
-        unpack_upper(full["ps"][k], got)
-        assert np.array_equal(got, ps_ref[k]), k
+        got = np.empty((5, 5))
+        got[iu] = full["ps"][k, :STORED_BASIS]
+        got.T[iu] = full["ps"][k, :STORED_BASIS]
+        assert np.array_equal(got, p5s[k]), k
+        st.e[0] = full["ps"][k, STORED_BASIS:].reshape(2, 3)
+        assert np.array_equal(covariance6(st, got), p6s[k]), k
 
 
 def test_second_order_average_is_a_butterworth_run_forward_then_backward():

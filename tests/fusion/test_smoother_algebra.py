@@ -1,5 +1,5 @@
-"""The RTS smoother's 6x6 algebra (fusion.smoother): the Cholesky solve that forms the gain and
-the weighted sums of rows that replaced the running sums, checked on their Python source (the
+"""The RTS smoother's 5x5 algebra (fusion.smoother): the Cholesky solve that forms the gain, the
+weighted sums of rows and the unpacking of what `forward` stores, checked on their Python source (the
 compiled code runs the same source: tests/fusion/test_fallback.py; calling the compiled helpers here
 would add signatures that tests/fusion/test_jit_cache.py forbids after warm_up)."""
 
@@ -13,20 +13,20 @@ def _source(fn):
 
 
 def _spd(rng: np.random.Generator, condition: float) -> np.ndarray:
-    """A symmetric positive definite 6x6 of about the given condition number."""
-    q, _ = np.linalg.qr(rng.normal(size=(6, 6)))
-    return (q * np.geomspace(1.0, 1.0 / condition, 6)) @ q.T
+    """A symmetric positive definite 5x5 of about the given condition number."""
+    q, _ = np.linalg.qr(rng.normal(size=(5, 5)))
+    return (q * np.geomspace(1.0, 1.0 / condition, 5)) @ q.T
 
 
 def test_cholesky_solve_matches_numpy_on_badly_conditioned_covariances():
     rng = np.random.default_rng(7)
-    solve = _source(smoother._chol_solve6)
+    solve = _source(smoother._chol_solve5)
     for condition in (1.0, 1e4, 1e8, 1e12):
         for _ in range(20):
             a = _spd(rng, condition)
-            b = rng.normal(size=(6, 6))
+            b = rng.normal(size=(5, 5))
             want = np.linalg.solve(a, b)
-            out, inv = np.empty((6, 6)), np.empty(6)
+            out, inv = np.empty((5, 5)), np.empty(5)
             solve(a.copy(), b, out, inv)
             # backward stable: the residual is at rounding level of |A| |x|; the solution is as
             # close to numpy's as the condition number lets any solve be
@@ -34,20 +34,16 @@ def test_cholesky_solve_matches_numpy_on_badly_conditioned_covariances():
             assert np.max(np.abs(out - want)) <= 1e-13 * condition * np.max(np.abs(want))
 
 
-def test_weighted_rows_is_the_running_sum_bit_for_bit():
-    """The six independent sums add the same terms in the same order as `s = 0; s += w[q] rows[q, j]`."""
+def test_weighted_rows_is_w_transposed_times_rows():
     rng = np.random.default_rng(11)
     weighted = _source(smoother._weighted_rows)
     for _ in range(200):
-        w = rng.normal(size=6) * 10.0 ** rng.integers(-8, 8, size=6)
-        rows = rng.normal(size=(6, 6)) * 10.0 ** rng.integers(-8, 8, size=(6, 6))
-        out = np.empty(6)
-        weighted(*w, rows, out)
-        for j in range(6):
-            s = 0.0
-            for q in range(6):
-                s += float(w[q]) * float(rows[q, j])
-            assert out[j] == s
+        w = rng.normal(size=5) * 10.0 ** rng.integers(-8, 8, size=5)
+        rows = rng.normal(size=(5, 5)) * 10.0 ** rng.integers(-8, 8, size=(5, 5))
+        out = np.empty(5)
+        weighted(w, rows, out)
+        want = w @ rows
+        assert np.all(np.abs(out - want) <= 1e-15 * (np.abs(w) @ np.abs(rows)))
 
 
 def test_wrap_is_the_modulo_bit_for_bit():
@@ -66,25 +62,20 @@ def test_wrap_is_the_modulo_bit_for_bit():
     assert np.abs(got[np.isfinite(got)]).max() <= pi
 
 
-def test_unpack_along_r_is_the_unpack_then_the_sum_bit_for_bit():
-    """`_unpack_along_r` in one pass: each element as `unpack_upper` then `pf[i, j] += c r[i] r[j]`."""
-    from fusion.attitude import unpack_upper
+def test_the_stored_covariance_and_basis_unpack_to_what_was_stored():
+    """`store_tangent` (forward) then `_unpack_stored` (the smoother): P and the basis exactly."""
+    from fusion.attitude import store_tangent
 
-    fused = _source(smoother._unpack_along_r)
-    unpack = _source(unpack_upper)
+    store = _source(store_tangent)
+    unpack = _source(smoother._unpack_stored)
     rng = np.random.default_rng(5)
-    for _ in range(200):
+    for _ in range(50):
         p = _spd(rng, 1e6) * rng.uniform(1e-8, 1.0)
-        packed = p[np.triu_indices(6)]
-        r = rng.normal(size=3)
-        r /= np.linalg.norm(r)
-        want = np.empty((6, 6))
-        unpack(packed, want)
-        c_want = want[0, 0] + want[1, 1] + want[2, 2] + 1e-12
-        for i in range(3):
-            for j in range(3):
-                want[i, j] += c_want * r[i] * r[j]
-        pf, pa = np.empty((6, 6)), np.empty((6, 6))
-        c = fused(packed, r, pf, pa)
-        assert c == c_want
-        assert np.array_equal(pf, want) and np.array_equal(pa, want)
+        p = 0.5 * (p + p.T)  # exactly symmetric, as the filter keeps P
+        e = rng.normal(size=(2, 3))
+        packed = np.full(21, np.nan)
+        store(e, p, packed)
+        assert np.isfinite(packed).all()
+        pf, pa, e_out = np.empty((5, 5)), np.empty((5, 5)), np.empty((2, 3))
+        unpack(packed, pf, pa, e_out)
+        assert np.array_equal(pf, p) and np.array_equal(pa, p) and np.array_equal(e_out, e)
