@@ -73,18 +73,41 @@ def _chol_solve5(a, bmat, out, inv):
             for q in range(j):
                 s2 -= a[i, q] * a[j, q]
             a[i, j] = s2 * rd
+    # both substitutions row by row for the five right-hand sides together: five independent sums
+    # in registers instead of one column's chain after another
     for i in range(5):
-        for c in range(5):
-            s = bmat[i, c]
-            for q in range(i):
-                s -= a[i, q] * out[q, c]
-            out[i, c] = s * inv[i]
+        s0, s1, s2, s3, s4 = bmat[i, 0], bmat[i, 1], bmat[i, 2], bmat[i, 3], bmat[i, 4]
+        for q in range(i):
+            f = a[i, q]
+            s0, s1, s2, s3, s4 = (
+                s0 - f * out[q, 0],
+                s1 - f * out[q, 1],
+                s2 - f * out[q, 2],
+                s3 - f * out[q, 3],
+                s4 - f * out[q, 4],
+            )
+        _store_row(out, i, s0, s1, s2, s3, s4, inv[i])
     for i in range(4, -1, -1):
-        for c in range(5):
-            s = out[i, c]
-            for q in range(i + 1, 5):
-                s -= a[q, i] * out[q, c]
-            out[i, c] = s * inv[i]
+        s0, s1, s2, s3, s4 = out[i, 0], out[i, 1], out[i, 2], out[i, 3], out[i, 4]
+        for q in range(i + 1, 5):
+            f = a[q, i]
+            s0, s1, s2, s3, s4 = (
+                s0 - f * out[q, 0],
+                s1 - f * out[q, 1],
+                s2 - f * out[q, 2],
+                s3 - f * out[q, 3],
+                s4 - f * out[q, 4],
+            )
+        _store_row(out, i, s0, s1, s2, s3, s4, inv[i])
+
+
+@jit(inline=True)
+def _store_row(out, i, s0, s1, s2, s3, s4, scale):
+    out[i, 0] = s0 * scale
+    out[i, 1] = s1 * scale
+    out[i, 2] = s2 * scale
+    out[i, 3] = s3 * scale
+    out[i, 4] = s4 * scale
 
 
 @jit(inline=True)
