@@ -78,27 +78,19 @@ def _chol_solve5(a, bmat, out, inv):
     for i in range(5):
         s0, s1, s2, s3, s4 = bmat[i, 0], bmat[i, 1], bmat[i, 2], bmat[i, 3], bmat[i, 4]
         for q in range(i):
-            f = a[i, q]
-            s0, s1, s2, s3, s4 = (
-                s0 - f * out[q, 0],
-                s1 - f * out[q, 1],
-                s2 - f * out[q, 2],
-                s3 - f * out[q, 3],
-                s4 - f * out[q, 4],
-            )
+            s0, s1, s2, s3, s4 = _minus_scaled_row(s0, s1, s2, s3, s4, a[i, q], out, q)
         _store_row(out, i, s0, s1, s2, s3, s4, inv[i])
     for i in range(4, -1, -1):
         s0, s1, s2, s3, s4 = out[i, 0], out[i, 1], out[i, 2], out[i, 3], out[i, 4]
         for q in range(i + 1, 5):
-            f = a[q, i]
-            s0, s1, s2, s3, s4 = (
-                s0 - f * out[q, 0],
-                s1 - f * out[q, 1],
-                s2 - f * out[q, 2],
-                s3 - f * out[q, 3],
-                s4 - f * out[q, 4],
-            )
+            s0, s1, s2, s3, s4 = _minus_scaled_row(s0, s1, s2, s3, s4, a[q, i], out, q)
         _store_row(out, i, s0, s1, s2, s3, s4, inv[i])
+
+
+@jit(inline=True)
+def _minus_scaled_row(s0, s1, s2, s3, s4, f, out, q):
+    """(s0 - f out[q, 0], ..., s4 - f out[q, 4]): one term of five substitution sums."""
+    return s0 - f * out[q, 0], s1 - f * out[q, 1], s2 - f * out[q, 2], s3 - f * out[q, 3], s4 - f * out[q, 4]
 
 
 @jit(inline=True)
