@@ -9,7 +9,7 @@ it reads the future), with `FilterParams()`, which learns it causally (`fusion.s
 and with the board's own figures (`FilterParams.for_board`, what its live session runs).
 Roll, pitch (RMSE / max) and heading RMSE in deg after the first 10 s; then the same recordings
 begun on the move (from the first fix over 5 m/s: the first rest to learn from is the first stop). Then BROAD's 8 trials'
-forward tilt RMSE (`fusion.pipeline.forward_estimate_learning`, the learning forward filter) and
+forward tilt RMSE (`fusion.estimation.forward_estimate_learning`, the learning forward filter) and
 the densities each way reads.
 
 Run: .venv/bin/python benchmarks/live_gyro_noise.py [--no-causal] [--only stress|broad]
@@ -131,7 +131,7 @@ def run_broad(causal: bool) -> None:
         whole = gyro_noise_density_at_rest(t, gyr, acc)
         learnt = math.nan
         if causal:
-            from fusion.pipeline import forward_estimate_learning
+            from fusion.estimation import forward_estimate_learning
 
             est2, learnt = forward_estimate_learning(t, gyr, acc, mag, None, None, FilterParams(), None)
             rows["learnt causally"].append(tilt_rmse(est2.r, up_ref, mv))

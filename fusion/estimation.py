@@ -32,6 +32,7 @@ from fusion.attitude import (
 from fusion.jit import jit
 from fusion.motion_model import pass2_motion, resolved
 from fusion.smoother import new_work, smooth
+from fusion.stillness import RestNoise
 
 
 def butterworth2_coefficients(tau_s: float, dt_s: float) -> np.ndarray:
@@ -248,12 +249,7 @@ def forward_estimate(
     forward_compact(
         t, gyro, y_g, mag, gps, ground, course, mref, prm, rs, bs, psi, prr6, ph, flags, *state, float(t_prev)
     )
-    p_rr = np.empty((n, 3, 3))
-    p_rr[:, 0, 0], p_rr[:, 1, 1], p_rr[:, 2, 2] = prr6[:, 0], prr6[:, 1], prr6[:, 2]
-    p_rr[:, 0, 1] = p_rr[:, 1, 0] = prr6[:, 3]
-    p_rr[:, 0, 2] = p_rr[:, 2, 0] = prr6[:, 4]
-    p_rr[:, 1, 2] = p_rr[:, 2, 1] = prr6[:, 5]
-    return _estimate(rs, bs, psi, p_rr, ph, flags)
+    return _compact_estimate(rs, bs, psi, prr6, ph, flags)
 
 
 def _estimate(xr, xb, psi, p_rr, ph, flags) -> AttitudeEstimate:
@@ -285,6 +281,55 @@ def magnetic_reference_rows(mag_reference: np.ndarray | None, n: int) -> np.ndar
     if mag_reference is None:
         return np.tile(np.array([np.nan, np.nan, 0.0]), (n, 1))
     return np.array(np.broadcast_to(np.asarray(mag_reference, dtype=np.float64), (n, 3)), dtype=np.float64, order="C")
+
+
+def _compact_estimate(rs, bs, psi, prr6, ph, flags) -> AttitudeEstimate:
+    """`forward_compact`'s outputs as an estimate (P_rr's six terms as 3x3)."""
+    p_rr = np.empty((rs.shape[0], 3, 3))
+    p_rr[:, 0, 0], p_rr[:, 1, 1], p_rr[:, 2, 2] = prr6[:, 0], prr6[:, 1], prr6[:, 2]
+    p_rr[:, 0, 1] = p_rr[:, 1, 0] = prr6[:, 3]
+    p_rr[:, 0, 2] = p_rr[:, 2, 0] = prr6[:, 4]
+    p_rr[:, 1, 2] = p_rr[:, 2, 1] = prr6[:, 5]
+    return _estimate(rs, bs, psi, p_rr, ph, flags)
+
+
+def forward_estimate_learning(
+    t_s: np.ndarray,
+    gyro_rps: np.ndarray,
+    acc_mps2: np.ndarray,
+    mag_ut: np.ndarray | None = None,
+    gps_speed_mps: np.ndarray | None = None,
+    mag_reference: np.ndarray | None = None,
+    params: FilterParams | None = None,
+    speed_is_ground: np.ndarray | None = None,
+    course: np.ndarray | None = None,
+) -> tuple[AttitudeEstimate, float]:
+    """`estimate(smooth_pass=False)` as the live filter runs it: where params leave the gyro's noise
+    to the data (gyro_noise_from_rest), its figure learnt as the samples come
+    (fusion.stillness.RestNoise) and changed where the live engine changes it, so the numbers are
+    fusion.stream's and fusion.chunked's. Returns the estimate and the figure at the end."""
+    p = params or FilterParams()
+    t, gyro, y, mag, gps, ground, crs, mref = _filter_inputs(
+        t_s, gyro_rps, acc_mps2, mag_ut, gps_speed_mps, mag_reference, speed_is_ground, course
+    )
+    n = t.shape[0]
+    changes = RestNoise(p.gyro_noise_density).feed(t, gyro, acc_mps2) if p.gyro_noise_from_rest else []
+    if not changes:
+        return forward_estimate(
+            t, gyro, y, mag, gps, ground, crs, mref, p.record(), new_state(), np.nan
+        ), p.gyro_noise_density
+    # forward_estimate's run, cut where the figure changes: each piece into its rows of the outputs
+    prm, (st, P, work) = p.record(), new_state()
+    rs, bs, psi, prr6, ph = np.empty((n, 3)), np.empty((n, 3)), np.empty(n), np.empty((n, 6)), np.empty(n)
+    flags = np.zeros(n, dtype=np.int64)
+    cuts = [0] + [k for k, _ in changes if k < n] + [n]
+    densities = [p.gyro_noise_density] + [d for _, d in changes]
+    for a, b, density in zip(cuts[:-1], cuts[1:], densities):
+        prm["gyro_noise_density"][0] = density
+        inputs = (t[a:b], gyro[a:b], y[a:b], mag[a:b], gps[a:b], ground[a:b], crs[a:b], mref[a:b], prm)
+        outputs = (rs[a:b], bs[a:b], psi[a:b], prr6[a:b], ph[a:b], flags[a:b])
+        forward_compact(*inputs, *outputs, st, P, work, float(t[a - 1]) if a > 0 else np.nan)
+    return _compact_estimate(rs, bs, psi, prr6, ph, flags), densities[-1]
 
 
 def estimate(

@@ -23,8 +23,9 @@ from test_motion_model import _write_csv
 from fusion.attitude import FilterParams
 from fusion.chunked import ChunkedFusion
 from fusion.csv_io import iter_sample_chunks
+from fusion.estimation import forward_estimate_learning
 from fusion.live_chunk import LiveChunk
-from fusion.pipeline import forward_estimate_learning, fuse
+from fusion.pipeline import fuse
 from fusion.samples import Samples
 from fusion.stillness import RestNoise, gyro_noise_density_at_rest
 from fusion.stream import LiveFuser, StreamingFusion
