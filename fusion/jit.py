@@ -32,7 +32,7 @@ def cache_dir(sources: Path = _SOURCES) -> str:
     """Where compiled code is kept: a directory named for the content of fusion/*.py.
 
     numba checks a cached function against its own file only, but the compiled functions inline
-    helpers from other modules (the smoother the filter's `predict`, the filter fusion.heading's
+    helpers from other modules (the smoother the filter's `predict_tangent`, the filter fusion.heading's
     geometry): a change there alone would load stale machine code. One directory per version of
     all the sources compiles afresh instead (each version's cache is under a megabyte).
     """

@@ -15,12 +15,135 @@ from fusion.attitude import (
     F_GYRO_BAD,
     STORED_BASIS,
     new_record,
-    open_for_unknown_rotation,
-    predict,
-    project_to_sphere,
+    unknown_rotation_variance,
     unpack_upper,
 )
+from fusion.ekf_model import transition, unit_factor
 from fusion.jit import jit
+
+# The 6-state filter's own stages (fusion/attitude.py before the tangent plane), which the smoother
+# below and tests/fusion/test_tangent_tilt.py use as the reference
+
+
+@jit(inline=True)
+def open_for_unknown_rotation(r, P, u, dt, p):
+    """The same for a 6x6 P of eq. (7)'s x (the smoother's prediction): qx (I - r r^T) on P_rr."""
+    qx = unknown_rotation_variance(u, dt, p)
+    for i in range(3):
+        for j in range(3):
+            P[i, j] += qx * ((1.0 if i == j else 0.0) - r[i] * r[j])
+    return qx
+
+
+@jit(inline=True)
+def predict(r, n, P, u, dt, p, rot, phi_rb, jr, tmp):
+    """Time update over dt at bias-corrected rate u: r and n rotated exactly, P = Phi P Phi^T + Q,
+    with the 6x6 P of eq. (7)'s x: the RTS smoother's prediction (fusion.smoother), which reads the
+    filter's covariance in that form (`forward` stores it so). The filter's own: `predict_tangent`.
+
+    Returns the half-angle terms of the step's rotation and the heading variance it adds.
+    """
+    ch, sh_t = transition(r, u, dt, rot, phi_rb, jr)
+    r0 = rot[0, 0] * r[0] + rot[0, 1] * r[1] + rot[0, 2] * r[2]
+    r1 = rot[1, 0] * r[0] + rot[1, 1] * r[1] + rot[1, 2] * r[2]
+    r2 = rot[2, 0] * r[0] + rot[2, 1] * r[1] + rot[2, 2] * r[2]
+    n0 = rot[0, 0] * n[0] + rot[0, 1] * n[1] + rot[0, 2] * n[2]
+    n1 = rot[1, 0] * n[0] + rot[1, 1] * n[1] + rot[1, 2] * n[2]
+    n2 = rot[2, 0] * n[0] + rot[2, 1] * n[1] + rot[2, 2] * n[2]
+    f = unit_factor(r0 * r0 + r1 * r1 + r2 * r2)
+    r[0], r[1], r[2] = r0 * f, r1 * f, r2 * f
+    n[0], n[1], n[2] = n0, n1, n2
+    # tmp = Phi P (rows 0-2 = rot P[0:3] + phi_rb P[3:6], rows 3-5 = P[3:6])
+    for i in range(3):
+        for j in range(6):
+            tmp[i, j] = (
+                rot[i, 0] * P[0, j]
+                + rot[i, 1] * P[1, j]
+                + rot[i, 2] * P[2, j]
+                + phi_rb[i, 0] * P[3, j]
+                + phi_rb[i, 1] * P[4, j]
+                + phi_rb[i, 2] * P[5, j]
+            )
+    for i in range(3, 6):
+        for j in range(6):
+            tmp[i, j] = P[i, j]
+    # P_rr' = (Phi P)_rr A^T + (Phi P)_rb B^T (symmetric), P_rb' = (Phi P)_rb, P_bb' = P_bb
+    for i in range(3):
+        for j in range(i, 3):
+            v = (
+                tmp[i, 0] * rot[j, 0]
+                + tmp[i, 1] * rot[j, 1]
+                + tmp[i, 2] * rot[j, 2]
+                + tmp[i, 3] * phi_rb[j, 0]
+                + tmp[i, 4] * phi_rb[j, 1]
+                + tmp[i, 5] * phi_rb[j, 2]
+            )
+            P[i, j] = v
+            P[j, i] = v
+        for j in range(3, 6):
+            P[i, j] = tmp[i, j]
+            P[j, i] = tmp[i, j]
+    # Q: angle noise from gyro white noise, scale error and integrated drift walk (Van Loan, first terms)
+    un2 = u[0] * u[0] + u[1] * u[1] + u[2] * u[2]
+    qg = p.gyro_noise_density * p.gyro_noise_density * dt
+    qs = p.gyro_scale_error * p.gyro_scale_error * un2 * p.gyro_scale_corr_s * dt  # (scale error x |u|)^2, no sqrt
+    qb = p.gyro_bias_walk * p.gyro_bias_walk
+    qa = qg + qs + qb * dt * dt * dt / 3.0
+    qx = -qb * dt * dt / 2.0
+    for i in range(3):
+        for j in range(3):
+            P[i, j] += qa * ((1.0 if i == j else 0.0) - r[i] * r[j])
+    # Q_rb = qx * [r x]
+    P[0, 4] += -qx * r[2]
+    P[0, 5] += qx * r[1]
+    P[1, 3] += qx * r[2]
+    P[1, 5] += -qx * r[0]
+    P[2, 3] += -qx * r[1]
+    P[2, 4] += qx * r[0]
+    P[4, 0] += -qx * r[2]
+    P[5, 0] += qx * r[1]
+    P[3, 1] += qx * r[2]
+    P[5, 1] += -qx * r[0]
+    P[3, 2] += -qx * r[1]
+    P[4, 2] += qx * r[0]
+    for i in range(3, 6):
+        P[i, i] += qb * dt
+    # heading variance: same angle noise plus drift uncertainty about up
+    pbu = 0.0
+    for i in range(3):
+        for j in range(3):
+            pbu += r[i] * P[3 + i, 3 + j] * r[j]
+    return ch, sh_t, qa + pbu * dt * dt
+
+
+@jit(inline=True)
+def project_to_sphere(r, P):
+    """Renormalise r and keep P on the tangent plane of the sphere."""
+    f = unit_factor(r[0] * r[0] + r[1] * r[1] + r[2] * r[2])
+    r[0] *= f
+    r[1] *= f
+    r[2] *= f
+    # P <- T P T, T = diag(I - r r^T, I); P is symmetric (every update keeps it so exactly):
+    # with d = P[:, :3] r and c = r^T P_rr r,
+    # P_rr - r d_r^T - d_r r^T + c r r^T,  P_rb - r d_b^T,  P_bb unchanged
+    d0 = P[0, 0] * r[0] + P[0, 1] * r[1] + P[0, 2] * r[2]
+    d1 = P[1, 0] * r[0] + P[1, 1] * r[1] + P[1, 2] * r[2]
+    d2 = P[2, 0] * r[0] + P[2, 1] * r[1] + P[2, 2] * r[2]
+    c = d0 * r[0] + d1 * r[1] + d2 * r[2]
+    for i in range(3):
+        di = d0 if i == 0 else (d1 if i == 1 else d2)
+        for j in range(i, 3):
+            dj = d0 if j == 0 else (d1 if j == 1 else d2)
+            v = P[i, j] - r[i] * dj - di * r[j] + c * r[i] * r[j]
+            P[i, j] = v
+            P[j, i] = v
+    for j in range(3, 6):
+        dj = P[j, 0] * r[0] + P[j, 1] * r[1] + P[j, 2] * r[2]
+        for i in range(3):
+            v = P[i, j] - r[i] * dj
+            P[i, j] = v
+            P[j, i] = v
+
 
 # Scratch of the smoother's step
 SMOOTH_WORK_DTYPE = np.dtype(
